@@ -132,3 +132,42 @@ def sha256_file(path: str | os.PathLike, chunk_bytes: int = 1 << 20) -> str:
         for chunk in iter(lambda: fh.read(chunk_bytes), b""):
             h.update(chunk)
     return h.hexdigest()
+
+
+def refuse_overwriting_inputs(inputs: dict[str, str | os.PathLike | None],
+                              outputs: dict[str, str | os.PathLike | None]) -> None:
+    """Stop before any work when an output would write over an input.
+
+    The same path, a symbolic link to it or a hard link to the same file all count.
+
+    Parameters
+    ----------
+    inputs, outputs
+        ``{what: path}``; None entries are skipped.
+
+    Raises
+    ------
+    ValidationError
+        Naming the output and the input it would replace.
+    """
+    from biofatigue.errors import ValidationError
+
+    def same(a: Path, b: Path) -> bool:
+        try:
+            if a.resolve() == b.resolve():
+                return True
+            return a.exists() and b.exists() and os.path.samefile(a, b)
+        except OSError:
+            return False
+
+    for what_out, out in outputs.items():
+        if out is None:
+            continue
+        o = Path(out)
+        for what_in, inp in inputs.items():
+            if inp is None:
+                continue
+            i = Path(inp)
+            if same(o, i):
+                raise ValidationError(f"the {what_out} would write over the {what_in}", path=o,
+                                      expected=f"an output path other than {i}", actual=str(o))

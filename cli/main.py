@@ -30,6 +30,9 @@ COMMANDS: dict[str, str] = {
     "train": "learn:train",
     "models": "learn:models",
     "report": "report:report",
+    "synthesize": "synthesize:synthesize",
+    "evaluate": "evaluate:evaluate",
+    "demo": "demo:demo",
 }
 
 

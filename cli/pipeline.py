@@ -73,10 +73,14 @@ def _lowpass(text: str) -> float | None:
               help="Knee fit from the shank and sacrum accelerometers when there is no thigh "
                    "sensor (auto, the default: on when no femur_*_imu is present and the input "
                    "has accelerometers, i.e. a Physilog folder); off: orientation-only IK.")
+@click.option("--unlock", metavar="COORD,...",
+              help="Coordinates the model locks that IK should free anyway (e.g. "
+                   "subtalar_angle_r,subtalar_angle_l). Default: the model's locked coordinates "
+                   "stay locked, as in OpenSim's own IK; the IK report lists them.")
 def ik(orientations: Path, out: Path, model: Path | None, height_cm: float | None,
        mass_kg: float | None, calibration_window: str | None, sensor_to_opensim: str | None,
        base_imu: str | None, base_heading_axis: str | None, accuracy: float | None,
-       thighless: str | None) -> None:
+       thighless: str | None, unlock: str | None) -> None:
     """Calibrate and run IMU inverse kinematics on one trial.
 
     ORIENTATIONS is an OpenSense quaternion table (.sto; columns named <body>_imu, e.g.
@@ -90,8 +94,17 @@ def ik(orientations: Path, out: Path, model: Path | None, height_cm: float | Non
     config = run_ik_command(orientations, out, model=model, height_cm=height_cm, mass_kg=mass_kg,
                             calibration_window_s=window, sensor_to_opensim_rad=s2o,
                             base_imu=base_imu, base_heading_axis=base_heading_axis,
-                            accuracy=accuracy, thighless=thighless)
+                            accuracy=accuracy, thighless=thighless,
+                            unlock=tuple(c.strip() for c in (unlock or "").split(",") if c.strip()))
     _record(out, "ik", config)
+    if config.get("calibration_window_clipped"):
+        t0, t1 = config["calibration_window_used_s"]
+        click.echo(f"calibration window {calibration_window} s reaches beyond the data: "
+                   f"clipped to {t0:.5f}:{t1:.5f} s")
+    if config.get("model_locked_kept"):
+        click.echo("kept locked as the model says: " + ", ".join(config["model_locked_kept"]))
+    if config.get("unlocked"):
+        click.echo("freed on request: " + ", ".join(config["unlocked"]))
     click.echo(f"wrote {out}")
 
 
@@ -135,10 +148,16 @@ def events(foot: Path, out: Path, side: str | None, stance_threshold_rad_s: floa
     config = ImuEventConfig()
     if stance_threshold_rad_s is not None:
         config = dataclasses.replace(config, stance_gyr_threshold_rad_s=stance_threshold_rad_s)
-    feet = {f: read_sensor_file(p).data for f, p in files.items()}
+    # events use the gyroscope and accelerometer only: a defect in the quaternion or barometer
+    # columns (e.g. the all-zero quaternions a device writes while its filter is off) is not read
+    channels = ("gyr", "acc")
+    recs = {f: read_sensor_file(p, channels=channels) for f, p in files.items()}
+    feet = {f: r.data for f, r in recs.items()}
     strides = detect_strides(feet, config, paths={f: str(p) for f, p in files.items()})
     write_strides_csv(out, strides)
     _record(out, "events", {"inputs": {f: str(p) for f, p in files.items()},
+                            "channels_read": list(channels),
+                            "repairs": {f: [str(x) for x in r.repairs] for f, r in recs.items()},
                             "config": dataclasses.asdict(config)})
     counts = ", ".join(f"{f} {int((strides['foot'] == f).sum())}" for f in files)
     click.echo(f"wrote {out}: {len(strides)} strides ({counts})")

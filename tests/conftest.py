@@ -12,6 +12,31 @@ REFERENCE_DIR = Path(
 ).resolve()
 
 
+REAL_DIR = Path(
+    os.environ.get("BIOFATIGUE_REAL_DIR", Path(__file__).resolve().parents[1] / ".." / "shared" / "real")
+).resolve()
+
+
+@pytest.fixture(scope="session")
+def tripod_dir() -> Path:
+    """``../shared/real/tripod`` (real Physilog treadmill walking with OptoGait and Zebris
+    references, or $BIOFATIGUE_REAL_DIR/tripod); the test is skipped when absent."""
+    d = REAL_DIR / "tripod"
+    if not (d / "SyncInfo.csv").is_file():
+        pytest.skip(f"real TRIPOD recordings not found at {d} (set BIOFATIGUE_REAL_DIR)")
+    return d
+
+
+@pytest.fixture(scope="session")
+def opensense_dir() -> Path:
+    """``../shared/real/opensense`` (the OpenSense tutorial's real Xsens walking and model);
+    the test is skipped when absent."""
+    d = REAL_DIR / "opensense"
+    if not (d / "Rajagopal2015_opensense.osim").is_file():
+        pytest.skip(f"real OpenSense data not found at {d} (set BIOFATIGUE_REAL_DIR)")
+    return d
+
+
 @pytest.fixture(scope="session")
 def reference_dir() -> Path:
     """``../shared/reference`` (or $BIOFATIGUE_REFERENCE_DIR); the test is skipped when absent."""

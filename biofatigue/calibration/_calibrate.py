@@ -116,6 +116,10 @@ class CalibrationResult:
     sensor_to_opensim_rad: tuple[float, float, float] = PHYSILOG_SENSOR_TO_OPENSIM_RAD
     offsets: dict[str, dict[str, Any]] = field(default_factory=dict)
     not_calibrated: list[str] = field(default_factory=list)
+    #: The window as given (None when detected); differs from ``window_s`` when it reached
+    #: beyond the data and was clipped to it (``window_clipped``).
+    window_requested_s: tuple[float, float] | None = None
+    window_clipped: bool = False
 
 
 def _as_model(model: Any) -> Any:
@@ -182,12 +186,18 @@ class ImuCalibration:
         if cfg.calibration_window_s is not None:
             window = check_window(t, cfg.calibration_window_s)
             detected = False
+            requested = (float(cfg.calibration_window_s[0]), float(cfg.calibration_window_s[1]))
+            clipped = window != requested
+            if clipped:
+                log.warning("calibration window %g:%g s clipped to the data: %.5f:%.5f s",
+                            requested[0], requested[1], window[0], window[1])
         else:
             if gyro_rad_s is not None:
                 rate = np.asarray(gyro_rad_s, dtype=float)
             else:
                 rate = np.stack([angular_velocity_from_quaternions(q_up[:, j], t)
                                  for j in range(len(labels))], axis=1)
+            requested, clipped = None, False
             window = detect_static_window(
                 t, rate, threshold_rad_s=cfg.static_threshold_rad_s,
                 min_duration_s=cfg.static_min_duration_s, max_duration_s=cfg.static_max_duration_s,
@@ -290,7 +300,8 @@ class ImuCalibration:
         self.window_s_ = window
         self.heading_deg_ = float(np.degrees(heading))
         self.result_ = CalibrationResult(
-            window_s=window, window_detected=detected, heading_method=method,
+            window_s=window, window_detected=detected, window_requested_s=requested,
+            window_clipped=clipped, heading_method=method,
             heading_deg=self.heading_deg_, heading_details=details,
             sensor_to_opensim_rad=tuple(cfg.sensor_to_opensim_rad), offsets=offsets,
             not_calibrated=skipped)

@@ -62,7 +62,11 @@ def detect_static_window(time_s: np.ndarray, angular_rate_rad_s: np.ndarray, *,
 
 
 def check_window(time_s: np.ndarray, window_s: tuple[float, float], min_samples: int = 2) -> tuple[float, float]:
-    """Validate a user-given calibration window against the data's time range.
+    """Validate a user-given calibration window against the data's time range; clip an overlap.
+
+    A window that overlaps the data but reaches beyond it (e.g. ``0:0.8`` on a Physilog export
+    whose first sample is at 1/128 s) is clipped to ``[time_s[0], time_s[-1]]``; the caller
+    reports the clipped window (compare it with ``window_s``).
 
     Parameters
     ----------
@@ -71,29 +75,31 @@ def check_window(time_s: np.ndarray, window_s: tuple[float, float], min_samples:
     window_s
         ``(t0, t1)``, the calibration window (s).
     min_samples
-        Fewest samples the window must hold.
+        Fewest samples the (clipped) window must hold.
 
     Returns
     -------
     t0, t1
-        The window's bounds as floats (s).
+        The window's bounds as floats (s), clipped to the data.
 
     Raises
     ------
     ValidationError
-        ``t1 <= t0``, a window outside ``[time_s[0], time_s[-1]]``, or fewer than ``min_samples``
-        samples in it.
+        ``t1 <= t0``, a window that does not overlap ``[time_s[0], time_s[-1]]``, or fewer than
+        ``min_samples`` samples in it.
     """
     t0, t1 = (float(window_s[0]), float(window_s[1]))
     lo, hi = float(time_s[0]), float(time_s[-1])
     if not (t1 > t0):
         raise ValidationError("calibration window must have T1 > T0", column="calibration_window",
                               expected="T0:T1 with T1 > T0", actual=f"{t0:g}:{t1:g}")
-    if t0 < lo - 1e-9 or t1 > hi + 1e-9:
+    if t1 < lo - 1e-9 or t0 > hi + 1e-9:
         raise ValidationError("calibration window is outside the data", column="calibration_window",
-                              expected=f"within [{lo:g}, {hi:g}] s", actual=f"{t0:g}:{t1:g}")
+                              expected=f"a window overlapping [{lo:g}, {hi:g}] s", actual=f"{t0:g}:{t1:g}")
+    t0, t1 = max(t0, lo), min(t1, hi)
     n = int(np.count_nonzero((time_s >= t0) & (time_s <= t1)))
     if n < min_samples:
         raise ValidationError("calibration window holds too few samples", column="calibration_window",
-                              expected=f">= {min_samples}", actual=n)
+                              expected=f">= {min_samples} samples in {t0:g}:{t1:g} s (clipped to the data "
+                                       f"[{lo:g}, {hi:g}] s)", actual=n)
     return t0, t1

@@ -16,7 +16,7 @@ import numpy as np
 from biofatigue.consts import ACC_COLUMNS, GRAVITY_M_S2, GYR_COLUMNS, TIME_COLUMN
 from biofatigue.datasets._physilog import _check_finite, _chunk, _read_numeric
 from biofatigue.datasets._recording import (
-    DEFAULT_READ_CONFIG, ReadConfig, SensorRecording, check_and_repair,
+    DEFAULT_READ_CONFIG, ReadConfig, SensorRecording, check_and_repair, check_channels,
 )
 from biofatigue.errors import ValidationError
 from biofatigue.provenance import atomic_path
@@ -78,6 +78,7 @@ def read_interim(
     *,
     sampling_rate_hz: float | None = None,
     config: ReadConfig = DEFAULT_READ_CONFIG,
+    channels=None,
 ) -> SensorRecording:
     """Read an interim (cut) file into SI units.
 
@@ -92,6 +93,9 @@ def read_interim(
         when within 0.1 %). Given, it is checked against the timestamps.
     config
         Repair limits (:class:`ReadConfig`).
+    channels
+        Column groups to read (``'gyr'``, ``'acc'``; ``'quat'`` and ``'baro'`` are accepted and
+        ignored: cut files have neither); None: all.
 
     Returns
     -------
@@ -129,8 +133,12 @@ def read_interim(
         bad = int(np.flatnonzero(idx_ok & (index != np.round(index)))[0])
         raise ValidationError("index column is not an integer", path=path, line=bad + 2,
                               expected="integer sample index", actual=index[bad])
-    values = {c: frame[2 + k].to_numpy() * _DEG for k, c in enumerate(GYR_COLUMNS)}
-    values.update({c: frame[5 + k].to_numpy() * GRAVITY_M_S2 for k, c in enumerate(ACC_COLUMNS)})
+    channels = check_channels(channels)
+    values = {}
+    if "gyr" in channels:
+        values.update({c: frame[2 + k].to_numpy() * _DEG for k, c in enumerate(GYR_COLUMNS)})
+    if "acc" in channels:
+        values.update({c: frame[5 + k].to_numpy() * GRAVITY_M_S2 for k, c in enumerate(ACC_COLUMNS)})
     sample_index = np.where(idx_ok, index, -1).astype(np.int64)
     data, repairs, out_index = check_and_repair(
         path=path, time_s=time_s, values=values, sampling_rate_hz=rate, first_data_line=2,

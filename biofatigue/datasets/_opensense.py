@@ -40,7 +40,7 @@ JOIN_GYR_TOLERANCE_RAD_S = 2e-5
 
 
 def read_sensor_file(path: str | os.PathLike, sensor: str | None = None, *,
-                     config: ReadConfig = DEFAULT_READ_CONFIG) -> SensorRecording:
+                     config: ReadConfig = DEFAULT_READ_CONFIG, channels=None) -> SensorRecording:
     """Read a raw Physilog export or an interim file, whichever ``path`` is (by its first line).
 
     Parameters
@@ -51,6 +51,9 @@ def read_sensor_file(path: str | os.PathLike, sensor: str | None = None, *,
         Location code, passed to the reader; default: the file stem.
     config
         Reader repair limits (:class:`ReadConfig`).
+    channels
+        Column groups to read (``'gyr'``, ``'acc'``, ``'quat'``, ``'baro'``; None: all), passed
+        to the reader: a command reads only what it uses.
 
     Returns
     -------
@@ -67,12 +70,12 @@ def read_sensor_file(path: str | os.PathLike, sensor: str | None = None, *,
     with open(path, encoding="utf-8-sig", errors="replace") as fh:
         first = fh.readline().rstrip("\r\n")
     if _is_interim_header(first):
-        return read_interim(path, sensor, config=config)
+        return read_interim(path, sensor, config=config, channels=channels)
     if not first.rstrip(",").startswith(PHYSILOG_TITLE):
         raise ValidationError("neither a Physilog export nor a DUO-GAIT interim file", path=path,
                               line=1, expected=f"{PHYSILOG_TITLE!r} or {INTERIM_HEADER!r}",
                               actual=repr(first[:80]))
-    return read_physilog(path, sensor, config=config)
+    return read_physilog(path, sensor, config=config, channels=channels)
 
 
 def raw_counterpart(path: str | os.PathLike) -> Path | None:
@@ -293,7 +296,11 @@ def sensor_orientations(
         raise ValidationError("two sensors get the same OpenSense label", column="labels", expected="unique labels",
                               actual=dict(zip(sensors, out_labels)))
 
-    recs = {s: read_sensor_file(folder / f"{s}.csv", s, config=read_config) for s in sensors}
+    # orientations need the gyroscope and accelerometer (fusion, calibration) and, unless fused,
+    # the device quaternions; not the 1 Hz barometer
+    channels = ("gyr", "acc") if source == "ahrs" else ("gyr", "acc", "quat")
+    recs = {s: read_sensor_file(folder / f"{s}.csv", s, config=read_config, channels=channels)
+            for s in sensors}
     recs, trimmed = _common_time_span(recs, read_config or DEFAULT_READ_CONFIG)
     ref = recs[sensors[0]]
     _check_time_base(ref, recs)
@@ -308,7 +315,7 @@ def sensor_orientations(
             elif rec.source == "interim":
                 raw_path = (Path(raw_folder) / f"{s}.csv") if raw_folder else raw_counterpart(rec.path)
                 if raw_path is not None and Path(raw_path).is_file():
-                    raw = read_physilog(raw_path, s, config=read_config)
+                    raw = read_physilog(raw_path, s, config=read_config, channels=("gyr", "acc", "quat"))
                     if raw.has_quaternions:
                         q, p = device_orientation_for_segment(rec, raw)
                         p["segment_file"] = str(rec.path)

@@ -32,7 +32,7 @@ from biofatigue.consts import (
 )
 from biofatigue.datasets._recording import (
     DEFAULT_READ_CONFIG, PRESSURE_COLUMN, TEMPERATURE_COLUMN, ReadConfig, SensorRecording,
-    check_and_repair,
+    check_and_repair, check_channels,
 )
 from biofatigue.errors import ValidationError
 from biofatigue.provenance import atomic_path
@@ -160,6 +160,7 @@ def read_physilog(
     sensor: str | None = None,
     *,
     config: ReadConfig = DEFAULT_READ_CONFIG,
+    channels=None,
 ) -> SensorRecording:
     """Read a Physilog CSV export into SI units.
 
@@ -171,11 +172,17 @@ def read_physilog(
         Location code; default: the file name's stem (``SA.csv`` -> ``SA``).
     config
         Repair limits (:class:`ReadConfig`).
+    channels
+        Column groups to read, some of ``'gyr'``, ``'acc'``, ``'quat'``, ``'baro'`` (pressure and
+        temperature); None: all. Only these are parsed, checked and repaired, so a defect in a
+        group the caller does not use cannot stop it. Time is always read.
 
     Returns
     -------
     SensorRecording
-        ``source='raw'``; quaternion columns are present unless every quaternion cell is empty.
+        ``source='raw'``; quaternion columns are present when asked for, unless every
+        quaternion cell is empty. All-zero quaternion rows count as missing samples
+        (:class:`ReadConfig`).
 
     Raises
     ------
@@ -185,11 +192,17 @@ def read_physilog(
         non-unit quaternion beyond tolerance, timestamps that disagree with the stated rate.
     """
     path = Path(path)
+    channels = check_channels(channels)
     header = read_physilog_header(path)
     names, units = header["names"], header["units"]
     usecols, dtypes, rename, factors = [], {}, {}, {}
     notes = []
+    skipped = [g for g in ("gyr", "acc", "quat", "baro") if g not in channels]
+    if skipped:
+        notes.append(f"channels not read: {', '.join(skipped)}")
     for i, (name, unit) in enumerate(zip(names, units)):
+        if name in _COLUMN_MAP and _channel_of(name) not in (None, *channels):
+            continue
         if name in _COLUMN_MAP:
             col, accepted = _COLUMN_MAP[name]
             usecols.append(i)
@@ -207,7 +220,7 @@ def read_physilog(
     rate = header["sampling_rate_hz"]
     time_s = frame[TIME_COLUMN].to_numpy()
     _check_rate(path, time_s, rate, config, first_line=N_HEADER_LINES + 1)
-    values = {c: frame[c].to_numpy() * factors[c] for c in GYR_COLUMNS + ACC_COLUMNS}
+    values = {c: frame[c].to_numpy() * factors[c] for c in GYR_COLUMNS + ACC_COLUMNS if c in frame.columns}
     has_quat = all(c in frame.columns for c in QUAT_COLUMNS)
     if has_quat:
         quat = {c: frame[c].to_numpy() for c in QUAT_COLUMNS}
@@ -224,6 +237,19 @@ def read_physilog(
     return SensorRecording(sensor=sensor or path.stem, path=path, sampling_rate_hz=rate, data=data,
                            source="raw", repairs=repairs, sample_index=index,
                            created=header["created"], notes=notes)
+
+
+def _channel_of(name: str) -> str | None:
+    """Reader channel of a Physilog column name (None: always read, i.e. Time)."""
+    if name.startswith("Gyro"):
+        return "gyr"
+    if name.startswith("Accel"):
+        return "acc"
+    if name.startswith("Quat"):
+        return "quat"
+    if name in ("Pressure", "Temperature"):
+        return "baro"
+    return None
 
 
 def _read_numeric(path: Path, skiprows: int, usecols: list[int], dtypes: dict,

@@ -22,6 +22,39 @@ log = logging.getLogger(__name__)
 PRESSURE_COLUMN = "pressure_mbar"
 TEMPERATURE_COLUMN = "temperature_c"
 
+#: Column groups a reader can be asked for (``channels=``): a command reads only what it needs,
+#: so that e.g. a defect in the quaternion columns cannot stop gait events, which use none.
+CHANNELS = ("gyr", "acc", "quat", "baro")
+ALL_CHANNELS = CHANNELS
+
+
+def check_channels(channels) -> tuple[str, ...]:
+    """Validate a ``channels`` argument of the readers.
+
+    Parameters
+    ----------
+    channels
+        An iterable of names from :data:`CHANNELS`, or None for all of them.
+
+    Returns
+    -------
+    tuple of str
+        The channels, in :data:`CHANNELS` order.
+
+    Raises
+    ------
+    ValidationError
+        An unknown channel name, or no channel at all.
+    """
+    if channels is None:
+        return ALL_CHANNELS
+    wanted = [str(c).strip().lower() for c in channels]
+    unknown = [c for c in wanted if c not in CHANNELS]
+    if unknown or not wanted:
+        raise ValidationError("unknown reader channel", column="channels",
+                              expected=f"some of {', '.join(CHANNELS)}", actual=unknown or "none")
+    return tuple(c for c in CHANNELS if c in wanted)
+
 
 @dataclass(frozen=True)
 class ReadConfig:
@@ -34,9 +67,15 @@ class ReadConfig:
         gyroscope/accelerometer, slerp for quaternions) and counted as a repair; a longer gap is a
         :class:`~biofatigue.errors.ValidationError` naming the file, line and time.
     max_nan_run_samples
-        Up to this many consecutive rows with an empty/NaN gyroscope, accelerometer or quaternion
-        cell are repaired the same way (at the start/end of a file the nearest valid row is held);
-        a longer run is an error.
+        Up to this many consecutive rows with a missing sample -- an empty/NaN gyroscope,
+        accelerometer or quaternion cell, or an all-zero quaternion (what a Physilog device writes
+        before its orientation filter starts or after it stops) -- are repaired the same way (at
+        the start/end of a file the nearest valid row is held); a longer run inside the file is an
+        error.
+    max_edge_cut_s
+        A longer run of such rows at the very start or end of a file is cut off (the recording
+        starts or ends where the samples are complete; counted as a ``'cut'`` repair) when it
+        lasts at most this many seconds; beyond it the reader raises.
     quat_norm_rounding
         Quaternion norms within this of 1 are printing precision: renormalised, not counted.
     quat_norm_tolerance
@@ -54,6 +93,7 @@ class ReadConfig:
 
     max_gap_samples: int = 5
     max_nan_run_samples: int = 5
+    max_edge_cut_s: float = 1.0
     quat_norm_rounding: float = 1e-4
     quat_norm_tolerance: float = 0.05
     rate_tolerance: float = 0.01
@@ -68,8 +108,10 @@ DEFAULT_READ_CONFIG = ReadConfig()
 class Repair:
     """One repair the reader made (nothing is changed without one of these).
 
-    ``kind`` is ``'gap'`` (missing samples inserted), ``'nan'`` (empty/NaN rows interpolated) or
-    ``'quat_norm'`` (quaternions renormalised); ``line`` is the 1-based file line of the first
+    ``kind`` is ``'gap'`` (missing samples inserted), ``'nan'`` (empty/NaN rows interpolated),
+    ``'zero_quat'`` (all-zero quaternion rows, treated as missing samples and slerped),
+    ``'cut'`` (a long run of missing samples at a file edge removed) or ``'quat_norm'``
+    (quaternions renormalised); ``line`` is the 1-based file line of the first
     affected data row, ``time_s`` its time, ``n_samples`` how many samples were inserted/changed.
     """
 
@@ -132,13 +174,19 @@ class SensorRecording:
     def time_s(self) -> np.ndarray:
         return self.data[TIME_COLUMN].to_numpy()
 
+    def _columns(self, columns, what: str) -> np.ndarray:
+        if not all(c in self.data.columns for c in columns):
+            raise ValidationError(f"the {what} columns were not read (see the reader's channels=)",
+                                  path=self.path, expected=list(columns), actual=list(self.data.columns))
+        return self.data[list(columns)].to_numpy()
+
     @property
     def gyr_rad_s(self) -> np.ndarray:
-        return self.data[list(GYR_COLUMNS)].to_numpy()
+        return self._columns(GYR_COLUMNS, "gyroscope")
 
     @property
     def acc_m_s2(self) -> np.ndarray:
-        return self.data[list(ACC_COLUMNS)].to_numpy()
+        return self._columns(ACC_COLUMNS, "accelerometer")
 
     @property
     def has_quaternions(self) -> bool:
@@ -195,22 +243,65 @@ def check_and_repair(
     repairs: list[Repair] = []
     step = 1.0 / sampling_rate_hz
 
-    # --- NaN rows (checked first: a NaN time is a NaN row too)
+    # --- missing samples: empty/NaN cells, and all-zero quaternions (a Physilog device writes
+    # those before its orientation filter starts or after it stops: no orientation, not |q| = 0)
     quat_cols = [c for c in QUAT_COLUMNS if c in values]
+    zero_quat = np.zeros(n, dtype=bool)
+    if len(quat_cols) == len(QUAT_COLUMNS):
+        zero_quat = np.all([values[c] == 0.0 for c in quat_cols], axis=0)
+        if zero_quat.any():
+            values = {c: (np.where(zero_quat, np.nan, v) if c in quat_cols else v) for c, v in values.items()}
     bad = ~np.isfinite(time_s)
     for v in values.values():
         bad |= ~np.isfinite(v)
     starts, lengths = _runs(bad)
+    lead = trail = 0
     for s, m in zip(starts, lengths):
-        if m > config.max_nan_run_samples:
-            raise ValidationError(
-                f"{m} consecutive rows with empty or NaN samples at t~{_time_near(time_s, s):.5f} s",
-                path=path, line=line_of(s),
-                expected=f"at most {config.max_nan_run_samples} rows (repaired by interpolation)",
-                actual=f"{m} rows")
+        if m <= config.max_nan_run_samples:
+            continue
+        at_edge = s == 0 or s + m == n
+        what = "all-zero quaternion" if zero_quat[s:s + m].all() else "empty, NaN or all-zero-quaternion"
+        if at_edge and m / sampling_rate_hz <= config.max_edge_cut_s and m < n:
+            if s == 0:
+                lead = int(m)
+            else:
+                trail = int(m)
+            continue
+        raise ValidationError(
+            f"{m} consecutive rows with {what} samples at t~{_time_near(time_s, s):.5f} s",
+            path=path, line=line_of(s),
+            expected=(f"at most {config.max_nan_run_samples} rows (repaired by interpolation)"
+                      + (f", or at most {config.max_edge_cut_s:g} s at the start/end of the file (cut off)"
+                         if at_edge else "")),
+            actual=f"{m} rows")
+    if lead or trail:
+        # cut the long edge runs; line numbers stay those of the file
+        for s_, m_ in ((0, lead), (n - trail, trail)):
+            if m_:
+                kind = "all-zero quaternion" if zero_quat[s_:s_ + m_].all() else "missing"
+                repairs.append(Repair("cut", str(path), line_of(s_), _time_near(time_s, s_), m_,
+                                      f"{m_} rows with {kind} samples at the "
+                                      f"{'start' if s_ == 0 else 'end'} of the file cut off"))
+        keep = slice(lead, n - trail)
+        time_s, bad, zero_quat = time_s[keep], bad[keep], zero_quat[keep]
+        values = {c: v[keep] for c, v in values.items()}
+        sparse = {c: v[keep] for c, v in (sparse or {}).items()}
+        sample_index = sample_index[keep]
+        first_data_line += lead
+        n = len(time_s)
+        if n < 2:
+            raise ValidationError("too few data rows", path=path, expected=">= 2 rows", actual=n)
+        starts, lengths = _runs(bad)
+    for s, m in zip(starts, lengths):
         edge = " (file edge: nearest valid row held)" if s == 0 or s + m == n else ""
-        repairs.append(Repair("nan", str(path), line_of(s), _time_near(time_s, s), int(m),
-                              "empty/NaN rows interpolated" + edge))
+        zq = int(zero_quat[s:s + m].sum())
+        if zq == m:
+            repairs.append(Repair("zero_quat", str(path), line_of(s), _time_near(time_s, s), int(m),
+                                  "all-zero quaternion rows treated as missing and slerped" + edge))
+        else:
+            repairs.append(Repair("nan", str(path), line_of(s), _time_near(time_s, s), int(m),
+                                  "empty/NaN rows interpolated" + edge
+                                  + (f" ({zq} of them all-zero quaternions)" if zq else "")))
     if bad.all():
         raise ValidationError("no valid data rows", path=path)
     good = ~bad

@@ -56,9 +56,16 @@ class IKConfig:
         Lock coordinates on no sensor's path to ground (arms, mtp) at their defaults (pitfall 5).
     lock_translations
         Lock translational coordinates (orientations do not observe them) at their defaults.
+    unlock
+        Coordinates the model locks that IK should free anyway (``--unlock COORD,...``). By
+        default a model's locked coordinates stay locked: the model says what is locked (the
+        official OpenSense model locks ``subtalar_angle_*``, ``mtp_angle_*`` and the lumbar
+        joint, and OpenSim's own IK keeps them locked). A name the model does not have is an
+        error; freeing a coordinate no sensor observes has no effect (it is locked as unobserved
+        when ``lock_unobserved``).
     unlock_observed
-        Unlock coordinates the model locks by default but a sensor observes (subtalar with a
-        foot sensor).
+        Free every coordinate the model locks but a sensor observes (e.g. the subtalar with a
+        foot sensor); off by default (it overrides the user's model).
     required_labels
         Labels that must be present (table and model frame).
     exclude_labels
@@ -87,7 +94,8 @@ class IKConfig:
     time_range_s: tuple[float, float] | None = None
     lock_unobserved: bool = True
     lock_translations: bool = True
-    unlock_observed: bool = True
+    unlock: tuple[str, ...] = ()
+    unlock_observed: bool = False
     required_labels: tuple[str, ...] = ("pelvis_imu",)
     exclude_labels: tuple[str, ...] = ("head_imu", "hand_r_imu", "hand_l_imu")
     thighless: str = "auto"
@@ -108,6 +116,9 @@ class IKConfig:
         if not (self.accuracy > 0):
             raise ValidationError("accuracy must be positive", column="accuracy", expected="> 0",
                                   actual=self.accuracy)
+        if isinstance(self.unlock, str):
+            self.unlock = tuple(c.strip() for c in self.unlock.split(",") if c.strip())
+        self.unlock = tuple(str(c) for c in self.unlock)
 
 
 def _path_coordinates(model: Any, body: str) -> list[str]:
@@ -281,6 +292,14 @@ class InverseKinematics:
             observed.update(_path_coordinates(model, frames[lab].findBaseFrame().getName()))
         deps = _dependent_coordinates(model)
         cset = model.getCoordinateSet()
+        all_names = [cset.get(i).getName() for i in range(cset.getSize())]
+        unknown = [c for c in cfg.unlock if c not in all_names]
+        if unknown:
+            raise ValidationError("--unlock names a coordinate the model does not have", column="unlock",
+                                  expected="coordinates of the model, e.g. " + ", ".join(
+                                      n for n in all_names if cset.get(n).getDefaultLocked())[:200],
+                                  actual=", ".join(unknown))
+        model_locked = [n for n in all_names if cset.get(n).getDefaultLocked()]
         locked, unlocked = [], []
         for i in range(cset.getSize()):
             c = cset.get(i)
@@ -291,9 +310,14 @@ class InverseKinematics:
             if (cfg.lock_unobserved and name not in observed) or (cfg.lock_translations and translational):
                 c.setDefaultLocked(True)
                 locked.append(name)
-            elif cfg.unlock_observed and c.getDefaultLocked() and name in observed:
+            elif c.getDefaultLocked() and (name in cfg.unlock or (cfg.unlock_observed and name in observed)):
                 c.setDefaultLocked(False)
                 unlocked.append(name)
+            elif c.getDefaultLocked():
+                locked.append(name)  # the model's own lock, honoured
+        kept = [n for n in model_locked if n not in unlocked]
+        if unlocked:
+            log.info("IK frees coordinates the model locks: %s", ", ".join(unlocked))
 
         # ---- orientation reference (non-finite frames are reported and skipped)
         all_q = np.concatenate([quats[:, [labels.index(lab) for lab in used]]]
@@ -359,6 +383,7 @@ class InverseKinematics:
         self.failures_ = pd.DataFrame(failures, columns=["frame", "time_s", "kind", "reason"])
         self.locked_coordinates_ = locked
         self.unlocked_coordinates_ = unlocked
+        self.model_locked_coordinates_ = model_locked
         self.labels_used_ = model_labels
         self.weights_ = weights
         self.frames_per_s_ = len(t) / elapsed if elapsed > 0 else float("inf")
@@ -369,7 +394,8 @@ class InverseKinematics:
         self.report_ = {
             "frames": len(t), "time_range_s": [float(t[0]), float(t[-1])],
             "frames_per_s": self.frames_per_s_, "sensors": model_labels, "weights": weights,
-            "locked": locked, "unlocked": unlocked, "unused_labels": no_frame + excluded,
+            "locked": locked, "unlocked": unlocked, "model_locked": model_locked,
+            "model_locked_kept": kept, "unused_labels": no_frame + excluded,
             "thighless": {s: {k: v for k, v in d.items() if k != "knee_rad"} for s, d in self.thighless_.items()},
             "failed_frames": n_failed, "large_error_frames": len(failures) - n_failed,
             "failures": failures, "config": asdict(cfg),
@@ -465,7 +491,9 @@ class InverseKinematics:
             f"biofatigue ik: OpenSim InverseKinematicsSolver with OrientationsReference, accuracy "
             f"{self.config.accuracy:g}, sensors {' '.join(rep['sensors'])}, thigh-less "
             f"{'on (' + ' '.join(sorted(rep['thighless'])) + ')' if rep['thighless'] else 'off'}, "
-            f"failed frames {rep['failed_frames']} (NaN rows), locked {len(rep['locked'])} coordinates")
+            f"failed frames {rep['failed_frames']} (NaN rows), locked {len(rep['locked'])} coordinates"
+            f" (the model's own locks kept: {' '.join(rep['model_locked_kept']) or 'none'}; freed on "
+            f"request: {' '.join(rep['unlocked']) or 'none'})")
         out = write_table(path, data, in_degrees=True, header=text)
         write_json_atomic(report_path or path.with_name(path.stem + "_report.json"), rep)
         return out

@@ -9,9 +9,14 @@ from biofatigue.learn._checkpoint import save_model, verify_folder
 from biofatigue.learn._config import (MODEL_NAMES, CVAEConfig, DataConfig, FusionAEConfig,
                                       LearnConfig, SurrogateConfig, TrainSettings, load_config,
                                       with_overrides)
-from biofatigue.learn._data import (Normalizer, Pairs, Split, StanceSet, cvae_pairs, cvae_split,
-                                    fatigue_profile, load_run, save_fatigue_profile, stance_split,
-                                    surrogate_split)
+from biofatigue.learn._data import (A_COLUMNS, DURATION_COLUMN, Q_COLUMNS, T_COLUMNS, Normalizer,
+                                    Pairs, Split, StanceSet, cvae_pairs, cvae_split, encode_stances,
+                                    evaluation_stances, overlapping,
+                                    fatigue_profile, load_run, read_accelerations,
+                                    save_fatigue_profile, stance_split, surrogate_split)
+from biofatigue.learn._heading import (canonical_heading, pelvis_angles, pelvis_rotation_matrix,
+                                       rotation_about_vertical, turn_ground_vectors)
+from biofatigue.learn._mirror import mirror
 from biofatigue.learn._models import (CVAEModel, FusionAEModel, SurrogateModel, TrainedModel,
                                       linear_schedule, load_model)
 from biofatigue.learn._pipeline import closest_label, train_models
@@ -20,6 +25,9 @@ from biofatigue.learn._transfer_check import evaluate_transfer
 __all__ = [
     "MODEL_NAMES", "CVAEConfig", "DataConfig", "FusionAEConfig", "LearnConfig", "SurrogateConfig",
     "TrainSettings", "load_config", "with_overrides",
+    "A_COLUMNS", "DURATION_COLUMN", "Q_COLUMNS", "T_COLUMNS", "encode_stances", "evaluation_stances", "overlapping", "read_accelerations",
+    "canonical_heading", "pelvis_angles", "pelvis_rotation_matrix", "rotation_about_vertical",
+    "turn_ground_vectors", "mirror",
     "Normalizer", "Pairs", "Split", "StanceSet", "cvae_pairs", "cvae_split", "fatigue_profile", "load_run",
     "save_fatigue_profile", "stance_split", "surrogate_split",
     "CVAEModel", "FusionAEModel", "SurrogateModel", "TrainedModel", "linear_schedule", "load_model",

@@ -86,6 +86,11 @@ class DataConfig:
     #: held-out test subjects unchanged. For learning curves (``benchmarks/bench_learn.py
     #: --learning-curve``): how the held-out accuracy grows with the number of subjects.
     max_train_subjects: int = 0
+    #: Keep the CVAE's held-out control and fatigue stances (its test pairs) out of every
+    #: model's training, the surrogates' and the FusionAE's included (with the stances of the
+    #: other foot that overlap them in time), so that ``biofatigue evaluate`` synthesizes from
+    #: stances no model saw (:func:`biofatigue.learn.evaluation_stances`).
+    evaluation_holdout: bool = True
 
     def for_surrogates(self) -> "DataConfig":
         """This configuration with ``foot`` set to the surrogates' foot (``surrogate_foot``)."""

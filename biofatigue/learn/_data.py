@@ -199,11 +199,14 @@ def _columns(data: pd.DataFrame, columns: tuple[str, ...], path: Path) -> np.nda
     return values
 
 
-def read_accelerations(trial_dir: Path, time_s: np.ndarray, q: np.ndarray) -> np.ndarray:
+def read_accelerations(trial_dir: Path | None, time_s: np.ndarray, q: np.ndarray, *,
+                       source: Path | None = None) -> np.ndarray:
     """(T, len(A_COLUMNS)) generalized accelerations on the IK frames (m/s^2, rad/s^2).
 
-    From ``id_accelerations.sto`` when the run has it (what the ID stage used); otherwise the
-    second derivatives of ``q`` (degrees, m), filtered with the ID stage's defaults.
+    From ``trial_dir/id_accelerations.sto`` when the run has it (what the ID stage used);
+    otherwise (or with ``trial_dir`` None: a motion outside a run) the second derivatives of
+    ``q`` (degrees, m), filtered with the ID stage's defaults. ``source``: the motion's file,
+    for messages (default ``trial_dir/ik.mot``).
     """
     from biofatigue.dynamics import smooth_derivatives
     from biofatigue.io import read_table
@@ -212,14 +215,15 @@ def read_accelerations(trial_dir: Path, time_s: np.ndarray, q: np.ndarray) -> np
                    consts.PELVIS_ANGULAR_ACCELERATION_COLUMNS)
     rot_cols = tuple(consts.PELVIS_ROTATIONS)
     # the pelvis's angles and rates as the ID stage filters them (its accelerations below)
+    source = source if source is not None else (trial_dir / "ik.mot" if trial_dir is not None else None)
     ang, rates, ang_acc = smooth_derivatives(time_s, np.deg2rad(q[:, [Q_COLUMNS.index(c) for c in rot_cols]]),
-                                             source=trial_dir / "ik.mot")
-    path = trial_dir / ID_ACCELERATIONS_FILE
-    if not path.is_file():
+                                             source=source)
+    path = trial_dir / ID_ACCELERATIONS_FILE if trial_dir is not None else None
+    if path is None or not path.is_file():
         values = q[:, [Q_COLUMNS.index(c) for c in coords]].astype(np.float64)
         rot = [i for i, c in enumerate(coords) if c not in consts.NOT_CONVERTED_TO_DEGREES]
         values[:, rot] = np.deg2rad(values[:, rot])
-        acc = smooth_derivatives(time_s, values, source=trial_dir / "ik.mot")[2]
+        acc = smooth_derivatives(time_s, values, source=source)[2]
     else:
         table = read_table(path)
         own_time = table.data.index.to_numpy(np.float64)
@@ -617,6 +621,50 @@ def cvae_pairs(stances: StanceSet) -> Pairs:
                               expected="<subject>/<visit>_control and <visit>_fatigue trials",
                               actual=sorted(set(idx["condition"])))
     return Pairs(np.concatenate(nf), np.concatenate(f), np.concatenate(lab), subjects)
+
+
+def evaluation_stances(stances: StanceSet, cfg: DataConfig, seed: int) -> np.ndarray:
+    """Indices of the stances that no model trains on when ``cfg.evaluation_holdout`` is set.
+
+    They are the stances of the CVAE's held-out (test) pairs that no training or validation
+    pair uses (a control stance can be paired twice when the sessions differ in length).
+
+    Parameters
+    ----------
+    stances
+        The conditional models' stances (``load_run`` with ``cfg``).
+    cfg, seed
+        The training's data settings and seed (the CVAE's split).
+
+    Returns
+    -------
+    ndarray of int
+        Sorted indices into ``stances`` (empty when the holdout is off or there are no pairs).
+    """
+    if not cfg.evaluation_holdout:
+        return np.zeros(0, dtype=int)
+    try:
+        pairs, split = cvae_split(stances, cfg, seed)
+    except ValidationError:
+        return np.zeros(0, dtype=int)
+    held = np.unique(np.concatenate([pairs.nf[split.test], pairs.f[split.test]]))
+    used = np.unique(np.concatenate([pairs.nf[~split.test], pairs.f[~split.test]]))
+    return np.setdiff1d(held, used)
+
+
+def overlapping(stances: StanceSet, others: StanceSet, rows: np.ndarray) -> np.ndarray:
+    """Mask over ``stances``: those in the same trial as ``others.index[rows]`` that share a frame
+    with one of them (whatever their foot)."""
+    mask = np.zeros(len(stances), dtype=bool)
+    if not len(rows):
+        return mask
+    idx, oth = stances.index, others.index.iloc[rows]
+    start = idx["ic_sample"].to_numpy()
+    stop = start + idx["n_frames"].to_numpy()
+    trial = idx["trial"].to_numpy()
+    for t, a, n in zip(oth["trial"], oth["ic_sample"], oth["n_frames"]):
+        mask |= (trial == t) & (start < a + n) & (stop > a)
+    return mask
 
 
 def cvae_split(stances: StanceSet, cfg: DataConfig, seed: int) -> tuple[Pairs, Split]:

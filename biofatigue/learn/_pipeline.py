@@ -21,7 +21,7 @@ from biofatigue.errors import ValidationError
 from biofatigue.learn._checkpoint import save_model
 from biofatigue.learn._config import MODEL_NAMES, LearnConfig
 from biofatigue.learn._data import (DURATION_COLUMN, Normalizer, Split, StanceSet, cvae_split,
-                                    load_run, save_fatigue_profile, stance_split, stances_of_foot,
+                                    evaluation_stances, load_run, overlapping, save_fatigue_profile, stance_split, stances_of_foot,
                                     surrogate_split, write_data_summary)
 from biofatigue.learn._train import config_key, fit
 
@@ -126,6 +126,8 @@ class _Context:
         self.run_dir, self.cfg, self.device, self.restart = run_dir, cfg, device, restart
         self.epoch_callback = epoch_callback
         self.models_dir = run_dir / "models"
+        #: mask over the conditional models' stances kept out of training (evaluation holdout)
+        self.held_out: np.ndarray | None = None
 
     def fit(self, name: str, net, loss_fn, train, val, section, key_extra, min_epochs: int = 0):
         import shutil
@@ -410,6 +412,9 @@ def _conditioning_accuracy(net, device, t_nf, tn, pairs, split, seed, max_per_su
 def _fusion_ae(ctx: _Context, stances: StanceSet) -> Path:
     section = ctx.cfg.fusion_ae
     split = stance_split(stances.index["subject"].to_numpy(), ctx.cfg.data, ctx.cfg.seed)
+    held = ctx.held_out
+    if held is not None and held.any():  # the evaluation's stances (DataConfig.evaluation_holdout)
+        split = dataclasses.replace(split, train=split.train & ~held, val=split.val & ~held)
     cols = list(stances.t_columns)
     norm = Normalizer.fit(stances.t[split.train], cols)
     tn = norm.transform(stances.t)
@@ -471,6 +476,12 @@ def train_models(run_dir: str | Path, cfg: LearnConfig | None = None,
     sur_stances = stances if sur_stances is None else sur_stances
     ctx = _Context(run_dir, cfg, device, restart, epoch_callback)
     sur_split = surrogate_split(sur_stances, cfg.data, cfg.seed)
+    # the evaluation's source stances are kept out of every model's training (DataConfig)
+    held = evaluation_stances(stances, cfg.data, cfg.seed)
+    if held.size:
+        out_of = overlapping(sur_stances, stances, held)
+        sur_split = dataclasses.replace(sur_split, train=sur_split.train & ~out_of, val=sur_split.val & ~out_of)
+    ctx.held_out = overlapping(stances, stances, held)
     out: dict[str, Path] = {}
     conditions = set(stances.index["condition"])
     if {"control", "fatigue"} <= conditions:

@@ -36,7 +36,8 @@ def run_ik_command(orientations: str | PathLike, out: str | PathLike, *, model=N
                    calibration_window_s: tuple[float, float] | None = None,
                    sensor_to_opensim_rad: tuple[float, float, float] | None = None,
                    base_imu: str | None = None, base_heading_axis: str | None = None,
-                   accuracy: float | None = None, thighless: str | None = None) -> dict[str, Any]:
+                   accuracy: float | None = None, thighless: str | None = None,
+                   unlock: tuple[str, ...] = ()) -> dict[str, Any]:
     """Calibrate the model on the static window and solve IK; write ``out`` (+ model, reports).
 
     Writes ``out`` (coordinates, degrees), ``<out stem>.osim`` (calibrated model),
@@ -79,6 +80,8 @@ def run_ik_command(orientations: str | PathLike, out: str | PathLike, *, model=N
         cal_kwargs["base_heading_axis"] = base_heading_axis
     cal_config = CalibrationConfig(**cal_kwargs)
     ik_options = {k: v for k, v in (("accuracy", accuracy), ("thighless", thighless)) if v is not None}
+    if unlock:
+        ik_options["unlock"] = tuple(unlock)
     ik_config = IKConfig(**ik_options)  # validates both before any work (names the option)
     base = load_model(None if model is None else Path(model), height_cm=height_cm, mass_kg=mass_kg)
     cal = ImuCalibration(cal_config).calibrate(table, base, gyro_rad_s=gyr, acc_m_s2=acc)
@@ -94,4 +97,8 @@ def run_ik_command(orientations: str | PathLike, out: str | PathLike, *, model=N
     return {"orientations": str(src), "model": str(model) if model else "biofatigue default",
             "height_cm": height_cm, "mass_kg": mass_kg, "calibrated_model": str(model_path),
             "calibration": dataclasses.asdict(cal_config), "ik": dataclasses.asdict(ik_config),
-            "failed_frames": int(ik.report_["failed_frames"]), **info}
+            "calibration_window_used_s": [float(v) for v in cal.window_s_],
+            "calibration_window_clipped": bool(cal.result_.window_clipped),
+            "failed_frames": int(ik.report_["failed_frames"]),
+            "model_locked_kept": list(ik.report_["model_locked_kept"]),
+            "unlocked": list(ik.report_["unlocked"]), **info}

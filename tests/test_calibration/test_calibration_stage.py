@@ -93,10 +93,15 @@ def test_given_window_is_used_and_checked(clean_rec, cal_model):
     cal = ImuCalibration(CalibrationConfig(calibration_window_s=(0.5, 1.5))).calibrate(
         table, cal_model, acc_m_s2=rec.acc_m_s2)
     assert cal.result_.window_s == (0.5, 1.5) and not cal.result_.window_detected
+    assert not cal.result_.window_clipped and cal.result_.window_requested_s == (0.5, 1.5)
+    t = table.time_s
     with pytest.raises(ValidationError, match="outside the data"):
-        ImuCalibration(CalibrationConfig(calibration_window_s=(-2.0, 1.0))).calibrate(table, cal_model)
+        ImuCalibration(CalibrationConfig(calibration_window_s=(-3.0, t[0] - 1.0))).calibrate(table, cal_model)
     with pytest.raises(ValidationError, match="outside the data"):
-        ImuCalibration(CalibrationConfig(calibration_window_s=(5.0, 50.0))).calibrate(table, cal_model)
+        ImuCalibration(CalibrationConfig(calibration_window_s=(t[-1] + 1.0, 50.0 + t[-1]))).calibrate(table, cal_model)
+    # a window reaching beyond the data is clipped to it (and says so)
+    cal = ImuCalibration(CalibrationConfig(calibration_window_s=(-2.0, 1.0))).calibrate(table, cal_model)
+    assert cal.result_.window_s == (float(t[0]), 1.0) and cal.result_.window_clipped
     with pytest.raises(ValidationError, match="T1 > T0"):
         ImuCalibration(CalibrationConfig(calibration_window_s=(1.0, 0.5))).calibrate(table, cal_model)
 

@@ -46,12 +46,14 @@ def test_duo_gait_sensors_thighless_meet_goals(duo_ik):
     assert err["knee_angle_r"] < 1.5 and err["knee_angle_l"] < 1.5, err
 
 
-def test_unobserved_coordinates_locked_and_subtalar_free(duo_ik):
+def test_unobserved_coordinates_locked_and_model_locks_honoured(duo_ik):
     rec, ik = duo_ik
     for c in ("arm_flex_r", "elbow_flex_l", "mtp_angle_r", "pelvis_tx"):
         assert c in ik.locked_coordinates_
         assert np.ptp(ik.coordinates_[c].to_numpy()) == 0.0  # never drifts
-    assert "subtalar_angle_r" not in ik.locked_coordinates_
+    # the model locks the subtalar: kept locked unless asked (IKConfig.unlock / --unlock)
+    assert "subtalar_angle_r" in ik.locked_coordinates_
+    assert "subtalar_angle_r" in ik.report_["model_locked_kept"] and ik.report_["unlocked"] == []
     assert "femur_r_imu" in ik.labels_used_ and ik.weights_["femur_r_imu"] == IKConfig().thighless_weight
 
 
@@ -67,7 +69,8 @@ def test_orientation_only_without_thighs_crouches(duo_case):
 
 def test_all_opensense_sensors_with_thighs_clean_within_1_deg(thigh_case):
     rec, cal, model = thigh_case
-    ik = InverseKinematics().run(cal.model_, cal.orientations_, gyro_rad_s=rec.gyro_rad_s,
+    # the virtual truth moves the subtalar, which the project's model locks: free it on request
+    ik = InverseKinematics(IKConfig(unlock=("subtalar_angle_r", "subtalar_angle_l"))).run(cal.model_, cal.orientations_, gyro_rad_s=rec.gyro_rad_s,
                                  acc_m_s2=rec.acc_m_s2, static_window_s=cal.window_s_)
     assert ik.thighless_ == {}  # real thigh sensors: no virtual ones
     cols = [c for c in DEFAULT_JOINT_COORDINATES]

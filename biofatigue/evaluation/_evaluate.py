@@ -1,0 +1,451 @@
+"""The paper's experiments on a trained run: Table I (transfer), Table II (ablation), baselines.
+
+What is compared
+----------------
+For every subject A, the source stances are A's held-out non-fatigued (control) right-foot
+stances: those of the CVAE's test pairs, which ``DataConfig.evaluation_holdout`` keeps out of
+every model's training (:func:`biofatigue.learn.evaluation_stances`). The chain runs on A's
+whole control trial (the 3CC-lambda integrates over the walk's real time) and the synthesized
+held-out stances are compared, as their mean stance on 101 points of the stance-normalised
+domain (motions of different tempo compare there), over the joint-angle coordinates, with:
+
+- ``GT_A``, ``GT_B``: the mean fatigued stance of A and of B, from the run itself (the
+  pipeline's IMU-derived IK, as the paper's ground truth comes from its dataset);
+- the **true target**: A's walk regenerated with the spatial-profile subject's fatigue
+  (``truth/transfer/<A>__<B>/``; A's own true fatigued walk for the profile A), only known on
+  synthetic data. Its coordinates are the generator's, not the IMU pipeline's, so every method
+  (identity included) carries the pipeline's IK error against it alike;
+- the **fatigue-effect correlation**: Pearson r between the synthesized change (synthesized
+  minus source, mean stances) and the true change (true target minus A's true control walk).
+
+Rows (Table I): the paper's six experiments I-VI (spatial features FSF -> A or B, temporal
+features FTF -> A or B, fatigue intensity FI 0/20/30 %), each in the ``paper`` mode (FD's
+output is the motion) and the ``residual`` mode (the source plus FD(T') - FD(T'_nf)), and the
+baselines: identity (A's non-fatigued stance returned), Fatigue-PINN style (3CC-lambda at FI
+20 % on A's own torques through the surrogate FD, both modes), B's mean fatigued stance (a
+decoder that ignores A), and the per-phase mean kinematic offset transfer (A plus B's mean
+fatigued-minus-non-fatigued stance). Metrics are averaged over the ordered pairs (A, B != A)
+for each seed (the CVAE's z draw); tables give mean and sd over the seeds.
+
+Table II: FID and Diversity of the synthesized stances of every ordered pair (B = A included)
+against the run's real fatigued stances, in features of a classifier trained on the run's real
+stances (:class:`MotionFeatures`); the real-vs-real row splits the real fatigued stances in two.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from biofatigue import consts
+from biofatigue.errors import ValidationError
+from biofatigue.evaluation._features import FeatureConfig, MotionFeatures
+from biofatigue.evaluation._metrics import (diversity, fid, mae, pearson_flat, pearson_per_coordinate,
+                                            to_percent)
+from biofatigue.fatiguefusion import FatigueFusion, StanceBatch, SynthesisConfig, load_source
+from biofatigue.fatiguefusion import Q_COLUMNS
+
+log = logging.getLogger(__name__)
+
+#: The coordinates compared: the joint angles of Q (lower body, pelvis and trunk), not the translations.
+ANGLE_COLUMNS: tuple[str, ...] = tuple(c for c in Q_COLUMNS if c not in consts.PELVIS_TRANSLATIONS)
+_ANGLES = [Q_COLUMNS.index(c) for c in ANGLE_COLUMNS]
+#: The paper's Table I experiments: (number, FSF, FTF, FI).
+EXPERIMENTS: tuple[tuple[str, str, str, float], ...] = (
+    ("I", "A", "A", 0.2), ("II", "A", "A", 0.0), ("III", "B", "A", 0.0),
+    ("IV", "B", "B", 0.3), ("V", "B", "B", 0.0), ("VI", "A", "B", 0.2))
+#: Table II's model versions: (number, AE, 3CC, Tempo) on top of the CVAE.
+ABLATIONS: tuple[tuple[str, bool, bool, bool], ...] = (
+    ("I", False, False, False), ("II", True, False, False), ("III", True, False, True),
+    ("IV", False, True, False), ("V", True, True, False), ("VI", True, True, True))
+ABLATION_FI = 0.2
+SYNTHETIC_NOTE = ("Synthetic-data numbers: the run's own generated DUO-GAIT-shaped tree, not the "
+                  "paper's experiment on the real DUO-GAIT recordings.")
+
+
+@dataclass(frozen=True)
+class EvaluationConfig:
+    """Settings of :func:`evaluate` (defaults in one place).
+
+    Attributes
+    ----------
+    seeds
+        Seeds of the CVAE's z draws (mean +- sd over them).
+    visit
+        Visit whose control trials are the sources and whose fatigued walks are the references.
+    max_stances_per_subject
+        Held-out source stances of each subject A used (all when fewer).
+    pinn_fi
+        Fatigue intensity of the Fatigue-PINN-style baseline.
+    features
+        The FID feature extractor.
+    """
+
+    seeds: tuple[int, ...] = (0, 1, 2)
+    visit: str = "st"
+    max_stances_per_subject: int = 20
+    pinn_fi: float = 0.2
+    features: FeatureConfig = FeatureConfig()
+
+    def __post_init__(self) -> None:
+        if not self.seeds:
+            raise ValidationError("at least one seed", column="seeds", expected=">= 1 seed", actual=())
+        if self.max_stances_per_subject < 1:
+            raise ValidationError("max_stances_per_subject must be >= 1", column="max_stances_per_subject",
+                                  expected=">= 1", actual=self.max_stances_per_subject)
+
+
+# ------------------------------------------------------------------------------------------
+# references
+
+def _mean_stance(q: np.ndarray) -> np.ndarray:
+    return to_percent(np.asarray(q, np.float64)[..., _ANGLES]).mean(axis=0)
+
+
+def true_stances(motion: Path, strides: Path, frames_per_stance: int) -> np.ndarray:
+    """(N, G, 18) canonical right-foot stances of a true motion, assembled as the run's are."""
+    from biofatigue.io import read_table
+    from biofatigue.learn import canonical_heading, encode_stances
+    from biofatigue.tempo import stances_on_motion
+
+    for p in (motion, strides):
+        if not p.is_file():
+            raise ValidationError("true target missing", path=p,
+                                  expected="a tree from `biofatigue dataset synth` with transfer motions")
+    table = read_table(motion)
+    data = table.data.loc[:, list(Q_COLUMNS)]
+    st, _ = stances_on_motion(pd.read_csv(strides), data.index.to_numpy(float), 5, path=strides)
+    if not st:
+        raise ValidationError("a true walk without a usable stance", path=strides,
+                              expected="straight, unflagged strides", actual=0)
+    enc = encode_stances(data.reset_index(drop=True), st, frames_per_stance)
+    return np.stack([canonical_heading(e, Q_COLUMNS)[0] for e in enc])
+
+
+def truth_root_of(run_dir: Path) -> Path:
+    from biofatigue.learn._transfer_check import truth_root_of as _root
+
+    return _root(run_dir)
+
+
+# ------------------------------------------------------------------------------------------
+# the chain on one source subject, cached
+
+class _Subject:
+    """One source subject A: its control trial, the held-out stances, cached chain parts."""
+
+    def __init__(self, ff: FatigueFusion, run_dir: Path, subject: str, visit: str, held_ic: set[int]) -> None:
+        self.ff, self.name = ff, subject
+        self.src = load_source(run_dir / subject / f"{visit}_control", run_dir=run_dir)
+        self.batch = ff.encode(self.src)
+        rows = [k for k, (f, (a, _)) in enumerate(zip(self.batch.foot, self.batch.spans))
+                if f == "right" and a in held_ic]
+        self.rows = np.asarray(rows, dtype=int)
+        self.sub = _subset(self.batch, self.rows)
+        self.t_nf = ff.inverse_dynamics(self.batch, self.src)
+        self._t_f: dict[tuple[str, int], np.ndarray] = {}
+        self._t_fp: dict[tuple[str, int, float], np.ndarray] = {}
+        self._own: dict[bool, np.ndarray] = {}
+
+    @property
+    def source_q(self) -> np.ndarray:
+        return self.sub.q
+
+    def t_f(self, label: str, seed: int) -> np.ndarray:
+        key = (label, seed)
+        if key not in self._t_f:
+            cfg = SynthesisConfig(profiles=((label, 1.0),), seed=seed)
+            self._t_f[key] = self.ff.fatigue_features(self.t_nf, cfg)[0]
+        return self._t_f[key]
+
+    def t_fp(self, label: str | None, seed: int, fi: float) -> np.ndarray:
+        """T_f+ on the held-out stances (label None: A's own T_nf, the Fatigue-PINN baseline)."""
+        key = (label or "", seed, fi)
+        if key not in self._t_fp:
+            t = self.t_nf if label is None else self.t_f(label, seed)
+            if fi > 0:
+                cfg = SynthesisConfig(profiles=((label or "source", 1.0),), intensity=fi, seed=seed)
+                t = self.ff.intensity([t], self.batch, self.src, cfg)[0][0]
+            self._t_fp[key] = t[self.rows]
+        return self._t_fp[key]
+
+    def own(self, use_ae: bool) -> np.ndarray:
+        """FD(T'_nf) on the held-out stances (the residual mode's reference)."""
+        if use_ae not in self._own:
+            t = self.ff.fuse([self.t_nf[self.rows]], np.ones(1), use_ae)
+            self._own[use_ae] = self.ff.forward_dynamics(t, self.sub, self.src)
+        return self._own[use_ae]
+
+    def synthesize(self, label: str | None, seed: int, fi: float, use_ae: bool, tempo_ratio: float
+                   ) -> dict[str, np.ndarray]:
+        """Held-out stances (n, G, 18) in both modes."""
+        t = self.ff.fuse([self.t_fp(label, seed, fi)], np.ones(1), use_ae)
+        q_f = self.ff.forward_dynamics(t, self.sub, self.src, self.sub.duration_s * tempo_ratio)
+        return {"paper": q_f, "residual": self.sub.q + q_f - self.own(use_ae)}
+
+
+def _subset(batch: StanceBatch, rows: np.ndarray) -> StanceBatch:
+    return StanceBatch(batch.q[rows], batch.a[rows], [batch.foot[i] for i in rows],
+                       [batch.spans[i] for i in rows], batch.heading_rad[rows], batch.duration_s[rows])
+
+
+# ------------------------------------------------------------------------------------------
+
+def evaluate(run_dir: str | Path, truth_root: str | Path | None = None, out_dir: str | Path | None = None,
+             config: EvaluationConfig | None = None, *, device: str = "cpu") -> dict[str, Any]:
+    """Reproduce the paper's Table I and Table II on a trained run (module doc).
+
+    Parameters
+    ----------
+    run_dir
+        A run directory with trained models (``biofatigue train``).
+    truth_root
+        ``<dataset>/truth`` of a synthetic tree; default: from ``RUN_DIR/run.json``.
+    out_dir
+        Where the tables, ``compared/`` arrays and figures go; default ``RUN_DIR/evaluation``.
+    config
+        :class:`EvaluationConfig`.
+    device
+        Torch device.
+
+    Returns
+    -------
+    dict
+        ``{"table_I": DataFrame, "table_II": DataFrame, "summary": dict, "paths": dict}``.
+    """
+    from biofatigue.learn import DataConfig, evaluation_stances, load_run
+    from biofatigue.progress import progress
+
+    cfg = config or EvaluationConfig()
+    t_start = time.perf_counter()
+    run_dir = Path(run_dir)
+    truth = Path(truth_root) if truth_root is not None else truth_root_of(run_dir)
+    out = Path(out_dir) if out_dir is not None else run_dir / "evaluation"
+    ff = FatigueFusion(run_dir, device=device)
+    cvae = ff.models["cvae"]
+    fields = {f.name for f in dataclasses.fields(DataConfig)}
+    data_cfg = dataclasses.replace(DataConfig(), **{k: v for k, v in cvae.config.get("data", {}).items()
+                                                     if k in fields})
+    if data_cfg.foot != "right":
+        raise ValidationError("the evaluation takes the CVAE's right-foot stances", path=run_dir / "models" / "cvae",
+                              column="data.foot", expected="right", actual=data_cfg.foot)
+    stances = load_run(run_dir, data_cfg, accelerations=False)
+    idx = stances.index
+    held = evaluation_stances(stances, data_cfg, int(cvae.config["seed"]))
+    if not data_cfg.evaluation_holdout:
+        log.warning("the models were trained without the evaluation holdout: source stances were seen in training")
+    subjects = [s for s in ff.subjects]
+    if len(subjects) < 2:
+        raise ValidationError("the evaluation needs at least two subjects", path=run_dir,
+                              expected=">= 2 subjects with control and fatigue walks", actual=len(subjects))
+    rng = np.random.default_rng(0)
+    visit = cfg.visit
+    in_visit = idx["visit"].to_numpy() == visit
+    fat = (idx["condition"].to_numpy() == "fatigue") & in_visit
+    ctl = (idx["condition"].to_numpy() == "control") & in_visit
+    sub_of = idx["subject"].to_numpy()
+    gt = {s: _mean_stance(stances.q[fat & (sub_of == s)]) for s in subjects}
+    gt_ctl = {s: _mean_stance(stances.q[ctl & (sub_of == s)]) for s in subjects}
+    dur = idx["stance_duration_s"].to_numpy()
+    med_f = {s: float(np.median(dur[fat & (sub_of == s)])) for s in subjects}
+    med_c = {s: float(np.median(dur[ctl & (sub_of == s)])) for s in subjects}
+    held_ic: dict[str, set[int]] = {}
+    for s in subjects:
+        rows = held[(sub_of[held] == s) & ctl[held]]
+        rows = np.sort(rng.permutation(rows)[:cfg.max_stances_per_subject])
+        held_ic[s] = set(int(x) for x in idx["ic_sample"].to_numpy()[rows])
+    missing = [s for s in subjects if not held_ic[s]]
+    if missing:
+        raise ValidationError("subjects without held-out control stances", path=run_dir, column="visit",
+                              expected=f"held-out control stances of visit '{visit}' (train with evaluation_holdout)",
+                              actual=", ".join(missing))
+
+    # true targets (generator's truth) through the same stance assembly
+    g = ff.frames_per_stance
+    true_t: dict[tuple[str, str], np.ndarray] = {}
+    true_c: dict[str, np.ndarray] = {}
+    for a in progress(subjects, desc="true targets", unit="subject"):
+        true_c[a] = _mean_stance(true_stances(truth / a / f"{visit}_control_coordinates.mot",
+                                              truth / a / f"{visit}_control_right_foot_strides.csv", g))
+        for b in subjects:
+            folder = truth / a if b == a else truth / "transfer" / f"{a}__{b}"
+            true_t[(a, b)] = _mean_stance(true_stances(folder / f"{visit}_fatigue_coordinates.mot",
+                                                       folder / f"{visit}_fatigue_right_foot_strides.csv", g))
+
+    sources = {a: _Subject(ff, run_dir, a, visit, held_ic[a])
+               for a in progress(subjects, desc="source walks", unit="subject")}
+    pairs = [(a, b) for a in subjects for b in subjects if b != a]
+    rows: list[dict[str, Any]] = []
+    arrays: dict[tuple[str, str, str], dict[str, np.ndarray]] = {}
+
+    def score(row: str, a: str, b: str, target: str, seed_synth: dict[int, np.ndarray], **meta) -> None:
+        """Metrics of one row and pair, per seed; the compared arrays kept."""
+        src_mean = _mean_stance(sources[a].source_q)
+        true_target = true_t[(a, target)]
+        true_effect = true_target - true_c[a]
+        per_seed = []
+        for seed, q in seed_synth.items():
+            m = _mean_stance(q)
+            per_seed.append({"row": row, "A": a, "B": b, "seed": seed,
+                             "mae_gt_a": mae(m, gt[a]), "r_gt_a": pearson_per_coordinate(m, gt[a]),
+                             "mae_gt_b": mae(m, gt[b]), "r_gt_b": pearson_per_coordinate(m, gt[b]),
+                             "mae_true": mae(m, true_target), "r_true": pearson_per_coordinate(m, true_target),
+                             "effect_r": pearson_flat(m - src_mean, true_effect), **meta})
+        rows.extend(per_seed)
+        arrays[(row, a, b)] = {"synthesized": np.stack([_mean_stance(q) for q in seed_synth.values()]).astype(np.float32),
+                               "seeds": np.array(list(seed_synth)), "source": src_mean.astype(np.float32),
+                               "gt_a": gt[a].astype(np.float32), "gt_b": gt[b].astype(np.float32),
+                               "true_target": true_target.astype(np.float32),
+                               "true_control_a": true_c[a].astype(np.float32)}
+
+    for a, b in progress(pairs, desc="Table I pairs", unit="pair"):
+        sa = sources[a]
+        for num, fsf, ftf, fi in EXPERIMENTS:
+            label = a if fsf == "A" else b
+            ratio = (med_f[a] if ftf == "A" else med_f[b]) / med_c[a]
+            synth = {s: sa.synthesize(label, s, fi, True, ratio) for s in cfg.seeds}
+            for mode in ("paper", "residual"):
+                score(f"{num}_{mode}", a, b, label, {s: v[mode] for s, v in synth.items()},
+                      kind="FatigueFusion", experiment=num, fsf=fsf, ftf=ftf, fi=fi, mode=mode)
+        score("baseline_identity", a, b, b, {0: sa.source_q}, kind="baseline", experiment="identity",
+              fsf="-", ftf="-", fi=0.0, mode="-")
+        pinn = sa.synthesize(None, 0, cfg.pinn_fi, False, 1.0)
+        for mode in ("paper", "residual"):
+            score(f"baseline_fatigue_pinn_{mode}", a, b, b, {0: pinn[mode]}, kind="baseline",
+                  experiment="Fatigue-PINN (3CC on A's torques, FD)", fsf="-", ftf="-", fi=cfg.pinn_fi, mode=mode)
+        mean_b = stances.q[fat & (sub_of == b)]
+        score("baseline_subject_mean_B", a, b, b, {0: mean_b}, kind="baseline",
+              experiment="B's mean fatigued stance", fsf="B", ftf="-", fi=0.0, mode="-")
+        offset = (stances.q[fat & (sub_of == b)].mean(axis=0) - stances.q[ctl & (sub_of == b)].mean(axis=0))
+        score("baseline_offset_transfer", a, b, b, {0: sa.source_q + offset[None]}, kind="baseline",
+              experiment="A + B's mean fatigued-minus-control stance", fsf="B", ftf="-", fi=0.0, mode="-")
+
+    per_pair = pd.DataFrame(rows)
+    table1 = _table_one(per_pair)
+
+    # Table II: FID / Diversity
+    feats = MotionFeatures(cfg.features)
+    real_mask = in_visit
+    labels = pd.factorize(idx["subject"].astype(str) + "/" + idx["condition"].astype(str))[0]
+    q_pct = to_percent(stances.q[..., _ANGLES])
+    feats.fit(q_pct[real_mask], dur[real_mask], labels[real_mask])
+    real_f = feats.features(q_pct[fat], dur[fat])
+    table2_rows = []
+    perm = np.random.default_rng(1).permutation(len(real_f))
+    half = len(real_f) // 2
+    table2_rows.append({"version": "ground truth", "cvae": "-", "ae": "-", "3cc": "-", "tempo": "-", "mode": "-",
+                        "fid": fid(real_f[perm[:half]], real_f[perm[half:]]),
+                        "diversity": diversity(real_f, seed=0), "n_generated": len(real_f)})
+    gen: dict[tuple[str, str], list[np.ndarray]] = {}
+    gen_d: dict[tuple[str, str], list[np.ndarray]] = {}
+    for a in progress(subjects, desc="Table II", unit="subject"):
+        sa = sources[a]
+        for b in subjects:
+            for num, ae, cc, tempo in ABLATIONS:
+                ratio = med_f[b] / med_c[a] if tempo else 1.0
+                fi = ABLATION_FI if cc else 0.0
+                for s in cfg.seeds:
+                    out_q = sa.synthesize(b, s, fi, ae, ratio)
+                    for mode, q in out_q.items():
+                        gen.setdefault((num, mode), []).append(to_percent(q[..., _ANGLES]))
+                        gen_d.setdefault((num, mode), []).append(sa.sub.duration_s * ratio)
+    for num, ae, cc, tempo in ABLATIONS:
+        for mode in ("paper", "residual"):
+            f = feats.features(np.concatenate(gen[(num, mode)]), np.concatenate(gen_d[(num, mode)]))
+            table2_rows.append({"version": num, "cvae": "x", "ae": "x" if ae else "-", "3cc": "x" if cc else "-",
+                                "tempo": "x" if tempo else "-", "mode": mode, "fid": fid(real_f, f),
+                                "diversity": diversity(f, seed=0), "n_generated": len(f)})
+    table2 = pd.DataFrame(table2_rows)
+    summary = _summary(table1, per_pair, table2)
+    summary["feature_extractor"] = {"train_accuracy": feats.train_accuracy_, "n_classes": feats.n_classes_,
+                                    "config": dataclasses.asdict(cfg.features)}
+    summary["n_source_stances"] = {a: int(len(sources[a].rows)) for a in subjects}
+    summary["seconds"] = time.perf_counter() - t_start
+    from biofatigue.evaluation._report import write_evaluation
+
+    paths = write_evaluation(out, table1, table2, per_pair, arrays, summary, cfg, run_dir, truth, sources, gt,
+                             true_t)
+    paths["progressive_figure"] = _progressive_example(ff, sources[pairs[0][0]], pairs[0][1],
+                                                       out / "progressive_synthesis.png", cfg.seeds[0])
+    return {"table_I": table1, "table_II": table2, "summary": summary, "paths": paths, "per_pair": per_pair}
+
+
+_METRICS = ("mae_gt_a", "r_gt_a", "mae_gt_b", "r_gt_b", "mae_true", "r_true", "effect_r")
+
+
+def _table_one(per_pair: pd.DataFrame) -> pd.DataFrame:
+    """Per row: mean and sd over seeds of the pair-averaged metrics; pattern shares."""
+    meta_cols = ["kind", "experiment", "fsf", "ftf", "fi", "mode"]
+    out = []
+    for row, grp in per_pair.groupby("row", sort=False):
+        by_seed = grp.groupby("seed")[list(_METRICS)].mean()
+        rec: dict[str, Any] = {"row": row, **{c: grp[c].iloc[0] for c in meta_cols}}
+        for m in _METRICS:
+            rec[f"{m}_mean"] = float(by_seed[m].mean())
+            rec[f"{m}_sd"] = float(by_seed[m].std(ddof=0))
+        pair_mean = grp.groupby(["A", "B"])[["mae_gt_a", "mae_gt_b"]].mean()
+        closer_b = float((pair_mean["mae_gt_b"] < pair_mean["mae_gt_a"]).mean())
+        rec["share_closer_to_gt_b"] = closer_b
+        rec["n_pairs"] = int(len(pair_mean))
+        rec["n_seeds"] = int(len(by_seed))
+        out.append(rec)
+    return pd.DataFrame(out)
+
+
+def _summary(table1: pd.DataFrame, per_pair: pd.DataFrame, table2: pd.DataFrame) -> dict[str, Any]:
+    t = table1.set_index("row")
+    fusion = t[t["kind"] == "FatigueFusion"]
+    base = t[t["kind"] == "baseline"]
+    # the true-target comparison on the transfer rows (FSF -> B): the chain's best vs every baseline
+    transfer = fusion[fusion["fsf"] == "B"]
+    best = transfer["mae_true_mean"].idxmin()
+    goals = {
+        "pattern_fsf_b_closer_to_gt_b": {r: float(t.loc[r, "share_closer_to_gt_b"]) for r in fusion.index
+                                         if t.loc[r, "fsf"] == "B"},
+        "pattern_fsf_a_closer_to_gt_a": {r: 1.0 - float(t.loc[r, "share_closer_to_gt_b"]) for r in fusion.index
+                                         if t.loc[r, "fsf"] == "A"},
+        "goal_pattern": ">= 0.8 of the pairs",
+        "true_target_best_fatiguefusion_row": best,
+        "true_target_mae_best_fatiguefusion": float(transfer.loc[best, "mae_true_mean"]),
+        "true_target_mae_baselines": {r: float(base.loc[r, "mae_true_mean"]) for r in base.index},
+        "true_target_best_beats_every_baseline": bool(transfer.loc[best, "mae_true_mean"]
+                                                      < base["mae_true_mean"].min()),
+        "true_target_mae_paper_mode_rows": {r: float(transfer.loc[r, "mae_true_mean"]) for r in transfer.index
+                                            if r.endswith("_paper")},
+        "effect_r_best_row": float(transfer.loc[best, "effect_r_mean"]),
+        "goal_effect_r": ">= 0.5",
+    }
+    t2 = table2.set_index(["version", "mode"])
+    gt_div = float(table2.loc[table2["version"] == "ground truth", "diversity"].iloc[0])
+    goals["table_II"] = {
+        mode: {"fid_full": float(t2.loc[("VI", mode), "fid"]), "fid_cvae_only": float(t2.loc[("I", mode), "fid"]),
+               "full_below_cvae_only": bool(t2.loc[("VI", mode), "fid"] < t2.loc[("I", mode), "fid"]),
+               "diversity_full_vs_real": float(t2.loc[("VI", mode), "diversity"] / gt_div)}
+        for mode in ("paper", "residual")}
+    goals["note"] = SYNTHETIC_NOTE
+    return goals
+
+
+def _progressive_example(ff: FatigueFusion, sa: _Subject, b: str, path: Path, seed: int) -> Path:
+    """The paper's progressive experiment on A's whole walk: A's non-fatigued state to B's
+    fatigue, 30 % intensity; figure of the source and the synthesized motion over time."""
+    from biofatigue.evaluation._report import progressive_figure
+    from biofatigue.fatiguefusion import resolve_model
+
+    model, _ = resolve_model(sa.src)
+    cfg = SynthesisConfig(profiles=((b, 1.0),), progressive=True, intensity=0.3, seed=seed)
+    result = ff.synthesize(sa.src, cfg, model)
+    w = ff.stance_weights(result.batch, sa.src, cfg)
+    mids = sa.src.time_s[[int((x + y) // 2) for x, y in result.batch.spans]]
+    order = np.argsort(mids)
+    return progressive_figure(path, sa.src.motion, result.motion, mids[order], w[order],
+                              [f"{sa.name} (non-fatigued)", f"{b}'s fatigue"],
+                              f"Progressive fatigue: {sa.name}'s walk gaining {b}'s fatigue, FI 30 % "
+                              f"(synthetic data)")

@@ -1,0 +1,762 @@
+"""The FatigueFusion chain: a non-fatigued motion and control variables -> a fatigued motion.
+
+Steps (each a method of :class:`FatigueFusion`, replaceable by a subclass)::
+
+    stances of both feet -> Fatigue Tempo encode (300 frames, heading-canonical, left mirrored)
+      -> surrogate ID                          T_nf
+      -> CVAE decoder (z, T_nf, label B_n)     T_f^n         one per spatial profile
+      -> 3CC-lambda (floor u = 1 - FI)         T_f+^n
+      -> FusionAE: decode(sum_n W_n encode)    T'            static or progressive weights
+      -> surrogate FD                          Q'_f
+      -> whole motion (blend of the stances of both feet, every frame of the source)
+      -> Fatigue Tempo decode to the chosen tempo profile
+      -> post-processing (Savitzky-Golay, model ranges, root alignment, foot skate)
+
+``mode`` decides what FD's output changes: ``"residual"`` (default) adds
+``FD(T') - FD(T'_nf)`` to the source, where ``T'_nf`` is the source's own torques through the
+same FusionAE, so that the surrogates' own errors (FD's 2-6 deg) cancel and an unchanged
+torque gives an unchanged motion; ``"paper"`` takes FD's output as the motion, as the paper's
+chain does (the reproduction). Both are measured side by side in ``biofatigue evaluate``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import logging
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from biofatigue import consts
+from biofatigue.errors import ValidationError
+from biofatigue.fatiguefusion import _assemble as asm
+from biofatigue.fatiguefusion._source import FEET, Q_COLUMNS, SourceMotion
+
+log = logging.getLogger(__name__)
+
+T_COLUMNS: tuple[str, ...] = tuple(consts.DEFAULT_TORQUE_COLUMNS)
+MODEL_NAMES: tuple[str, ...] = ("id", "fd", "cvae", "fusion_ae")
+MODES: tuple[str, ...] = ("residual", "paper")
+#: Profile label of the source's own non-fatigued state (``--profile source=0.5,sub_05=0.5``).
+SOURCE_LABEL = "source"
+#: Torque columns written to the synthesized torques file: the joints (the pelvis residuals
+#: live in the stances' heading-canonical frame and are left out).
+JOINT_TORQUE_COLUMNS: tuple[str, ...] = tuple(c for c in T_COLUMNS if not c.startswith("pelvis_"))
+
+
+@dataclass(frozen=True)
+class SynthesisConfig:
+    """Control variables C = {L, W, K, u} and the chain's settings (defaults in one place).
+
+    Attributes
+    ----------
+    profiles
+        Spatial fatigue profiles L with their fusion weights W: ``((label, weight), ...)``,
+        weights >= 0 summing to 1.
+    progressive
+        Weights move from the source's own non-fatigued state (start) to ``profiles`` (end).
+    schedule
+        A CSV of weights over time instead (``time_s``, ``source`` and one column per profile
+        label; rows sum to 1), read by :func:`read_schedule`.
+    tempo
+        Temporal profile K: ``"profile"`` (the profile with the largest weight), ``"source"``
+        (keep the source's timing), a subject label, or a stride-table CSV path.
+    intensity
+        Fatigue intensity FI in [0, 1]: capacity floor u = 1 - FI (3CC-lambda).
+    use_fusion_ae, use_intensity, use_tempo
+        Module switches (Table II's ablations).
+    mode
+        ``"residual"`` or ``"paper"`` (module doc).
+    z
+        ``"sample"`` (z ~ N(0, I) from ``seed``) or ``"mean"`` (z = 0).
+    seed
+        Seed of the CVAE's z.
+    taper_frac, fade_s
+        Stance blending window and the fade of the change before the first / after the last stance.
+    savgol_window_s, savgol_polyorder
+        Savitzky-Golay smoothing of the synthesized change.
+    foot_skate_fix
+        Shift the root so that feet in contact do not slide.
+    skate_threshold_m_s
+        Planted-foot speed above which a contact frame counts as sliding.
+    roll_frac
+        Share of each stance at heel strike and at push-off where the foot rolls over: its
+        contact weight ramps there, and foot skate is measured on the rest.
+    intensity_rate_hz
+        Rate at which the 3CC-lambda is integrated (its time constants are minutes).
+    """
+
+    profiles: tuple[tuple[str, float], ...] = ()
+    progressive: bool = False
+    schedule: str | None = None
+    tempo: str = "profile"
+    intensity: float = 0.2
+    use_fusion_ae: bool = True
+    use_intensity: bool = True
+    use_tempo: bool = True
+    mode: str = "residual"
+    z: str = "sample"
+    seed: int = 0
+    taper_frac: float = 0.1
+    fade_s: float = 0.5
+    savgol_window_s: float = 0.2
+    savgol_polyorder: int = 3
+    foot_skate_fix: bool = True
+    skate_threshold_m_s: float = 0.03
+    roll_frac: float = 0.15
+    intensity_rate_hz: float = 16.0
+
+    def __post_init__(self) -> None:
+        if not self.profiles:
+            raise ValidationError("at least one spatial fatigue profile is needed", column="--profile",
+                                  expected="LABEL or LABEL=W,LABEL=W", actual="none")
+        w = np.array([float(x) for _, x in self.profiles])
+        if not np.isfinite(w).all() or (w < 0).any() or abs(w.sum() - 1.0) > 1e-6:
+            raise ValidationError("fusion weights must be >= 0 and sum to 1", column="--profile",
+                                  expected="sum 1", actual=f"{[float(x) for x in w]} (sum {w.sum():.6g})")
+        labels = [p for p, _ in self.profiles]
+        if len(set(labels)) != len(labels):
+            raise ValidationError("a profile is named twice", column="--profile", expected="distinct labels",
+                                  actual=labels)
+        if not (isinstance(self.intensity, (int, float)) and 0.0 <= float(self.intensity) <= 1.0):
+            raise ValidationError("fatigue intensity must lie in [0, 1]", column="--intensity",
+                                  expected="0 <= FI <= 1 (0.2 = capacity floor 0.8)", actual=self.intensity)
+        if self.mode not in MODES:
+            raise ValidationError("unknown synthesis mode", column="--mode", expected=list(MODES), actual=self.mode)
+        if self.z not in ("sample", "mean"):
+            raise ValidationError("unknown latent choice", column="--z", expected=["sample", "mean"], actual=self.z)
+        for name, lo, hi in (("taper_frac", 0.0, 0.5), ("fade_s", 0.0, 10.0), ("savgol_window_s", 0.0, 2.0),
+                             ("skate_threshold_m_s", 0.0, 10.0), ("roll_frac", 0.0, 0.5), ("intensity_rate_hz", 1.0, 1000.0)):
+            v = getattr(self, name)
+            if not (np.isfinite(v) and lo <= v <= hi):
+                raise ValidationError(f"{name} out of range", column=name, expected=f"{lo:g}..{hi:g}", actual=v)
+        if self.savgol_polyorder not in (2, 3, 4, 5):
+            raise ValidationError("Savitzky-Golay polyorder", column="savgol_polyorder", expected="2..5",
+                                  actual=self.savgol_polyorder)
+
+    @property
+    def labels(self) -> list[str]:
+        return [p for p, _ in self.profiles]
+
+    @property
+    def weights(self) -> np.ndarray:
+        return np.array([float(w) for _, w in self.profiles])
+
+    def to_dict(self) -> dict[str, Any]:
+        d = dataclasses.asdict(self)
+        d["profiles"] = {p: float(w) for p, w in self.profiles}
+        return d
+
+
+def parse_profiles(text: str) -> tuple[tuple[str, float], ...]:
+    """``sub_05`` or ``sub_05=0.6,sub_07=0.4`` -> ((label, weight), ...)."""
+    items = [t.strip() for t in str(text).split(",") if t.strip()]
+    if not items:
+        raise ValidationError("empty --profile", column="--profile", expected="LABEL or LABEL=W,...", actual=text)
+    if len(items) == 1 and "=" not in items[0]:
+        return ((items[0], 1.0),)
+    out = []
+    for item in items:
+        label, sep, w = item.partition("=")
+        if not sep:
+            raise ValidationError("with several profiles every one needs a weight", column="--profile",
+                                  expected="LABEL=W,LABEL=W", actual=text)
+        try:
+            weight = float(w)
+        except ValueError:
+            raise ValidationError("fusion weight is not a number", column="--profile", expected="LABEL=0.6",
+                                  actual=item) from None
+        out.append((label.strip(), weight))
+    return tuple(out)
+
+
+def read_schedule(path: str | Path, labels: list[str]) -> tuple[np.ndarray, np.ndarray]:
+    """A weight schedule CSV: ``time_s``, ``source`` and one column per profile label.
+
+    Returns ``(time_s (K,), weights (K, 1 + len(labels)))``, rows summing to 1.
+    """
+    path = Path(path)
+    try:
+        table = pd.read_csv(path)
+    except (OSError, pd.errors.ParserError, UnicodeDecodeError) as exc:
+        raise ValidationError(f"cannot read the weight schedule: {exc}", path=path) from None
+    cols = ["time_s", "source", *labels]
+    missing = [c for c in cols if c not in table.columns]
+    if missing:
+        raise ValidationError("weight schedule lacks a column", path=path, column=missing[0],
+                              expected=cols, actual=list(table.columns))
+    values = table[cols].apply(pd.to_numeric, errors="coerce").to_numpy(np.float64)
+    bad = ~np.isfinite(values).all(axis=1)
+    if bad.any():
+        r = int(np.flatnonzero(bad)[0])
+        raise ValidationError("non-numeric weight", path=path, line=r + 2, expected="numbers", actual=table.iloc[r].tolist())
+    t, w = values[:, 0], values[:, 1:]
+    if len(t) < 1 or np.any(np.diff(t) <= 0):
+        raise ValidationError("schedule times must increase", path=path, column="time_s",
+                              expected="increasing", actual=t[:5].tolist())
+    rows = np.flatnonzero((w < 0).any(axis=1) | (np.abs(w.sum(axis=1) - 1) > 1e-6))
+    if rows.size:
+        r = int(rows[0])
+        raise ValidationError("schedule weights must be >= 0 and sum to 1", path=path, line=r + 2,
+                              expected="sum 1", actual=float(w[r].sum()))
+    return t, w
+
+
+@dataclass
+class StanceBatch:
+    """The source's valid stances of both feet in the models' form (right-foot, canonical).
+
+    Attributes
+    ----------
+    q, a
+        (N, G, C) encoded coordinates and accelerations.
+    foot, spans, heading_rad, duration_s
+        Per stance: ``right``/``left`` (left ones mirrored), [IC, FO) frames, heading removed, s.
+    """
+
+    q: np.ndarray
+    a: np.ndarray
+    foot: list[str]
+    spans: list[tuple[int, int]]
+    heading_rad: np.ndarray
+    duration_s: np.ndarray
+
+    @property
+    def mirrored(self) -> np.ndarray:
+        return np.array([f == "left" for f in self.foot])
+
+    def mid_time_fraction(self, n_frames: int) -> np.ndarray:
+        """Stance middles as a fraction of the walking span (first IC .. last FO)."""
+        starts = np.array([a for a, _ in self.spans], float)
+        stops = np.array([b for _, b in self.spans], float)
+        lo, hi = starts.min(), stops.max()
+        return np.clip(((starts + stops) / 2 - lo) / max(hi - lo, 1.0), 0.0, 1.0)
+
+
+@dataclass
+class SynthesisResult:
+    """A synthesized motion and what the chain produced on the way.
+
+    Attributes
+    ----------
+    motion
+        The whole motion: every column of the source, index time (s), angles in degrees.
+    torques
+        Synthesized joint torques T' on the source's timing blended like the motion (N m).
+    stance_q, stance_t
+        Per stance (N, G, C): the synthesized coordinates in the stances' canonical right-foot
+        form (the source's plus the change), and T'.
+    batch
+        The source stances the chain ran on.
+    strides
+        Per foot: [IC, FO) frames of every stride on the output's frames (tempo applied).
+    record
+        What was done, measured and assumed (written beside the output).
+    """
+
+    motion: pd.DataFrame
+    torques: pd.DataFrame
+    stance_q: np.ndarray
+    stance_t: np.ndarray
+    batch: StanceBatch
+    strides: dict[str, list[tuple[int, int]]]
+    record: dict[str, Any] = field(default_factory=dict)
+
+
+def _manifest_sha(folder: Path) -> str:
+    from biofatigue.provenance import sha256_file
+
+    return sha256_file(folder / "manifest.json")
+
+
+class FatigueFusion:
+    """The trained FatigueFusion models of a run directory and the chain that uses them.
+
+    Parameters
+    ----------
+    run_dir
+        A run directory with ``models/{id,fd,cvae,fusion_ae}`` (``biofatigue train``).
+    device
+        Torch device.
+    """
+
+    def __init__(self, run_dir: str | Path, device: str = "cpu") -> None:
+        from biofatigue.learn import load_model
+
+        self.run_dir = Path(run_dir)
+        folder = self.run_dir / "models"
+        missing = [n for n in MODEL_NAMES if not (folder / n).is_dir()]
+        if missing:
+            raise ValidationError("the run has no trained model", path=folder / missing[0],
+                                  expected="models id, fd, cvae, fusion_ae (biofatigue train RUN_DIR)",
+                                  actual=f"missing: {missing}")
+        self.models = {n: load_model(folder / n, n, device) for n in MODEL_NAMES}
+        self.models_sha256 = {n: _manifest_sha(folder / n) for n in MODEL_NAMES}
+        self.frames_per_stance = int(self.models["cvae"].shapes["n_frames"])
+        for n in ("id", "fd", "fusion_ae"):
+            if int(self.models[n].shapes["n_frames"]) != self.frames_per_stance:
+                raise ValidationError("the models disagree on the stance grid", path=folder / n,
+                                      expected=self.frames_per_stance, actual=self.models[n].shapes["n_frames"])
+        if list(self.models["cvae"].shapes["columns"]) != list(T_COLUMNS):
+            raise ValidationError("the CVAE's torque columns are not the project's", path=folder / "cvae",
+                                  expected=list(T_COLUMNS), actual=self.models["cvae"].shapes["columns"])
+
+    @property
+    def subjects(self) -> list[str]:
+        """Labels of the spatial fatigue profiles (the CVAE's subjects)."""
+        return self.models["cvae"].subjects
+
+    def check_labels(self, labels) -> None:
+        for label in labels:
+            if label not in self.subjects and label != SOURCE_LABEL:
+                raise ValidationError("unknown fatigue profile", column="--profile",
+                                      expected=f"one of {self.subjects}", actual=label)
+
+    # -- steps -----------------------------------------------------------------------------
+    def encode(self, src: SourceMotion) -> StanceBatch:
+        """Fatigue Tempo encode of every valid stance of both feet, in the models' form."""
+        from biofatigue.learn import A_COLUMNS, canonical_heading, encode_stances, mirror, turn_ground_vectors
+
+        q_all, a_all = src.q(), src.accelerations
+        frame = pd.DataFrame(np.hstack([q_all, a_all]), columns=list(Q_COLUMNS + A_COLUMNS))
+        qs, acs, feet, spans, heads = [], [], [], [], []
+        nq = len(Q_COLUMNS)
+        for foot in FEET:
+            stances = src.stances(foot)
+            if not stances:
+                continue
+            enc = encode_stances(frame, stances, self.frames_per_stance)
+            for k, span in enumerate(stances):
+                q, _, h = canonical_heading(enc[k, :, :nq], Q_COLUMNS)
+                a = enc[k, :, nq:].copy()
+                a[:, :3] = turn_ground_vectors(a[:, :3], h)
+                if foot == "left":
+                    q, a = mirror(q, Q_COLUMNS), mirror(a, A_COLUMNS)
+                qs.append(q)
+                acs.append(a)
+                feet.append(foot)
+                spans.append(span)
+                heads.append(h)
+        if not qs:
+            raise ValidationError("no stance detected in the motion", path=src.path, column="strides",
+                                  expected="at least one valid [IC, FO) stance", actual=0)
+        rate = src.sampling_rate_hz
+        dur = np.array([(b - a) / rate for a, b in spans])
+        return StanceBatch(np.stack(qs), np.stack(acs), feet, spans, np.array(heads), dur)
+
+    def _size(self, src: SourceMotion) -> dict[str, float]:
+        return {"body_mass_kg": src.mass_kg, "body_height_m": src.height_m}
+
+    def inverse_dynamics(self, batch: StanceBatch, src: SourceMotion) -> np.ndarray:
+        """Surrogate ID: (N, G, 15) T_nf."""
+        from biofatigue.learn import StanceSet
+
+        sid = self.models["id"]
+        idx = pd.DataFrame({"stance_duration_s": batch.duration_s})
+        st = StanceSet(batch.q, np.zeros(batch.q.shape[:2] + (len(T_COLUMNS),), np.float32), idx, a=batch.a)
+        x = st.features(sid.input_columns)
+        return sid.predict(x, batch.duration_s, **self._size(src)).astype(np.float64)
+
+    def fatigue_features(self, t_nf: np.ndarray, cfg: SynthesisConfig) -> list[np.ndarray]:
+        """CVAE decoder: one T_f^n per spatial profile."""
+        cvae = self.models["cvae"]
+        out = []
+        for n, label in enumerate(cfg.labels):
+            if label == SOURCE_LABEL:  # the source's own non-fatigued state (intermediate fatigue)
+                out.append(np.array(t_nf, dtype=np.float64))
+                continue
+            out.append(cvae.generate(t_nf, label, mean=cfg.z == "mean", seed=cfg.seed + n).astype(np.float64))
+        return out
+
+    def intensity(self, t_f: list[np.ndarray], batch: StanceBatch, src: SourceMotion,
+                  cfg: SynthesisConfig) -> tuple[list[np.ndarray], dict[str, Any]]:
+        """3CC-lambda over the motion's time: RC_d(t) per joint applied to every T_f^n."""
+        from biofatigue.intensity import IntensityConfig, simulate
+        from biofatigue.learn import mirror
+
+        n_total = len(src.motion)
+        mix = sum(w * t for w, t in zip(cfg.weights, t_f))
+        real = [asm.at_stance_frames(mirror(t, T_COLUMNS) if m else t, b - a)
+                for t, m, (a, b) in zip(mix, batch.mirrored, batch.spans)]
+        values, _ = asm.blend(n_total, batch.spans, real, cfg.taper_frac)
+        values = asm.fill_gaps(values, src.sampling_rate_hz, fade_s=None)
+        # fatigue time constants are minutes: the 3CC is integrated on the torques sampled at
+        # ~intensity_rate_hz (every k-th frame) and RC_d interpolated back onto every frame
+        k = max(1, int(round(src.sampling_rate_hz / cfg.intensity_rate_hz)))
+        rows = np.unique(np.append(np.arange(0, n_total, k), n_total - 1))
+        table = pd.DataFrame(values[rows], index=src.motion.index[rows], columns=list(T_COLUMNS))
+        res = simulate(table, float(cfg.intensity), config=IntensityConfig(mass_kg=float(src.mass_kg)))
+        rc = np.ones((n_total, len(T_COLUMNS)))
+        t_all, t_rows = src.time_s, src.time_s[rows]
+        for c in res.rc_d.columns:
+            rc[:, T_COLUMNS.index(c)] = np.interp(t_all, t_rows, res.rc_d[c].to_numpy())
+        per_stance = []
+        for m, (a, b) in zip(batch.mirrored, batch.spans):
+            g = asm.to_stance_grid(rc[a:b], self.frames_per_stance)
+            per_stance.append(np.abs(mirror(g, T_COLUMNS)) if m else g)
+        rc_s = np.stack(per_stance)
+        info = {"fi": float(cfg.intensity), "floor_u": 1.0 - float(cfg.intensity),
+                "rc_d_min": {c: float(res.rc_d[c].min()) for c in res.rc_d.columns},
+                "target_load_clipped_share": res.clipped_fraction}
+        return [t * rc_s for t in t_f], info
+
+    def fuse(self, inputs: list[np.ndarray], weights: np.ndarray, use_ae: bool) -> np.ndarray:
+        """FusionAE: decode(sum_n W_n encode(x_n)); ``weights`` (N,) static or (S, N) per stance.
+        Without the AE: the weighted mean of the torques."""
+        ae = self.models["fusion_ae"]
+        w = np.asarray(weights, np.float64)
+        if not use_ae:
+            if w.ndim == 1:
+                return sum(wn * x for wn, x in zip(w, inputs))
+            return np.einsum("sn,nsfj->sfj", w, np.stack(inputs))
+        if len(inputs) == 1:
+            return ae.reconstruct(inputs[0]).astype(np.float64)
+        if w.ndim == 1:
+            return ae.fuse(inputs, w).astype(np.float64)
+        return ae.fuse_dynamic(inputs, w).astype(np.float64)
+
+    def forward_dynamics(self, t: np.ndarray, batch: StanceBatch, src: SourceMotion,
+                         duration_s: np.ndarray | None = None) -> np.ndarray:
+        """Surrogate FD: (N, G, 18) Q' (``duration_s``: the stances' durations under the target
+        tempo; default the source's)."""
+        fd = self.models["fd"]
+        cols = fd.input_columns
+        x = t[:, :, [T_COLUMNS.index(c) for c in cols]]
+        d = batch.duration_s if duration_s is None else duration_s
+        q = fd.predict(x, d, **self._size(src)).astype(np.float64)
+        return q[:, :, [list(fd.output_columns).index(c) for c in Q_COLUMNS]]
+
+    def stance_weights(self, batch: StanceBatch, src: SourceMotion, cfg: SynthesisConfig) -> np.ndarray:
+        """(N,) static fusion weights, or (S, 1 + N) with the source's own state first."""
+        if cfg.schedule is not None:
+            t_sched, w_sched = read_schedule(cfg.schedule, cfg.labels)
+            mids = src.time_s[[int((a + b) // 2) for a, b in batch.spans]]
+            w = np.column_stack([np.interp(mids, t_sched, w_sched[:, j]) for j in range(w_sched.shape[1])])
+            return w / w.sum(axis=1, keepdims=True)
+        if cfg.progressive:
+            p = batch.mid_time_fraction(len(src.motion))
+            return np.column_stack([1.0 - p, p[:, None] * cfg.weights[None, :]])
+        return cfg.weights
+
+    def stance_chain(self, batch: StanceBatch, src: SourceMotion, cfg: SynthesisConfig, *,
+                     tempo_ratio: float = 1.0, t_nf: np.ndarray | None = None) -> dict[str, Any]:
+        """The learned chain on the stances: T_nf, T_f^n, T_f+^n, T', Q' (and FD(T'_nf)).
+
+        ``tempo_ratio``: the target tempo's stance durations over the source's (FD takes the
+        stance duration); ``t_nf``: the surrogate ID's output when already computed.
+        """
+        t_nf = self.inverse_dynamics(batch, src) if t_nf is None else t_nf
+        t_f = self.fatigue_features(t_nf, cfg)
+        info: dict[str, Any] = {}
+        t_fp = t_f
+        if cfg.use_intensity:
+            t_fp, info = self.intensity(t_f, batch, src, cfg)
+        w = self.stance_weights(batch, src, cfg)
+        inputs = ([t_nf] + t_fp) if np.ndim(w) == 2 else t_fp
+        t_fused = self.fuse(inputs, w, cfg.use_fusion_ae)
+        q_f = self.forward_dynamics(t_fused, batch, src, batch.duration_s * tempo_ratio)
+        out = {"t_nf": t_nf, "t_f": t_f, "t_f_plus": t_fp, "t": t_fused, "q_f": q_f, "weights": w,
+               "intensity": info, "tempo_ratio": float(tempo_ratio)}
+        if cfg.mode == "residual":
+            t_own = self.fuse([t_nf], np.ones(1), cfg.use_fusion_ae)
+            out["q_nf_hat"] = self.forward_dynamics(t_own, batch, src)
+        return out
+
+    def stance_change(self, batch: StanceBatch, chain: dict[str, Any], cfg: SynthesisConfig) -> np.ndarray:
+        """(N, G, 18) change of each stance in the source's own frame (un-mirrored, heading
+        restored); the pelvis translations are left to the post-processing (0 here)."""
+        from biofatigue.learn import mirror, pelvis_angles, pelvis_rotation_matrix, rotation_about_vertical
+
+        ref = chain["q_nf_hat"] if cfg.mode == "residual" else batch.q
+        delta_c = chain["q_f"] - ref
+        rot = [Q_COLUMNS.index(c) for c in consts.PELVIS_ROTATIONS]
+        tr = [Q_COLUMNS.index(c) for c in consts.PELVIS_TRANSLATIONS]
+        out = np.empty_like(delta_c)
+        for k in range(len(delta_c)):
+            q0, q1 = batch.q[k], batch.q[k] + delta_c[k]
+            if batch.mirrored[k]:
+                q0, q1 = mirror(q0, Q_COLUMNS), mirror(q1, Q_COLUMNS)
+            d = q1 - q0
+            turn = rotation_about_vertical(batch.heading_rad[k])
+            a0 = pelvis_angles(turn @ pelvis_rotation_matrix(np.deg2rad(q0[:, rot])))
+            a1 = pelvis_angles(turn @ pelvis_rotation_matrix(np.deg2rad(q1[:, rot])))
+            d[:, rot] = (np.rad2deg(a1 - a0) + 180.0) % 360.0 - 180.0
+            d[:, tr] = 0.0
+            out[k] = d
+        return out
+
+    def stance_output(self, batch: StanceBatch, delta: np.ndarray) -> np.ndarray:
+        """(N, G, 18) the synthesized stances in their canonical right-foot form."""
+        from biofatigue.learn import canonical_heading, mirror
+
+        out = np.empty_like(delta)
+        for k in range(len(delta)):
+            q0 = mirror(batch.q[k], Q_COLUMNS) if batch.mirrored[k] else batch.q[k]
+            # the change was made in the source frame: bring it back into the stance's form
+            q_abs, _, _ = canonical_heading(q0, Q_COLUMNS, heading_rad=-batch.heading_rad[k])
+            q_new, _, _ = canonical_heading(q_abs + delta[k], Q_COLUMNS, heading_rad=batch.heading_rad[k])
+            out[k] = mirror(q_new, Q_COLUMNS) if batch.mirrored[k] else q_new
+        return out
+
+    def tempo_map(self, src: SourceMotion, cfg: SynthesisConfig, reference_foot: str):
+        """Target durations for the motion's reference-foot stances (None: keep the source's)."""
+        from biofatigue.tempo import TempoProfile
+
+        choice = cfg.tempo if cfg.use_tempo else "source"
+        if choice == "profile":
+            choice = cfg.labels[int(np.argmax(cfg.weights))]
+        if choice == "source":
+            return None, "source"
+        path = Path(choice)
+        if path.suffix.lower() == ".csv":
+            if not path.is_file():
+                raise ValidationError("tempo stride table not found", path=path, column="--tempo",
+                                      expected="source, profile, a subject label or a stride-table CSV")
+            table = pd.read_csv(path)
+            if "foot" in table.columns:
+                from biofatigue.tempo import foot_rows
+
+                table = foot_rows(table, reference_foot, path)
+            return TempoProfile.from_strides(table, sampling_rate_hz=src.sampling_rate_hz, source=str(path)), str(path)
+        trial = self._fatigue_trial(choice)
+        table = trial / f"strides_{reference_foot}.csv"
+        if not table.is_file():
+            from biofatigue.tempo import foot_rows
+
+            full = pd.read_csv(trial / "strides.csv")
+            strides = foot_rows(full, reference_foot, trial / "strides.csv") if "foot" in full.columns else full
+        else:
+            strides = pd.read_csv(table)
+        return (TempoProfile.from_strides(strides, sampling_rate_hz=src.sampling_rate_hz, source=str(trial)),
+                f"{choice} (fatigued walk {trial.name}, {reference_foot} foot)")
+
+    def _fatigue_trial(self, label: str) -> Path:
+        sub = self.run_dir / label
+        trials = sorted(p for p in sub.glob("*_fatigue") if p.is_dir()) if sub.is_dir() else []
+        if not trials:
+            raise ValidationError("no fatigued walk of this subject in the run", path=sub, column="--tempo",
+                                  expected=f"source, profile, a subject of the run ({', '.join(self.subjects)}) "
+                                           "or a stride-table CSV", actual=label)
+        return trials[0]
+
+    # -- the whole motion ----------------------------------------------------------------
+    def synthesize(self, src: SourceMotion, cfg: SynthesisConfig, model: Any) -> SynthesisResult:
+        """Run the chain on a source motion (see the module doc).
+
+        Parameters
+        ----------
+        src
+            The non-fatigued motion (:func:`biofatigue.fatiguefusion.load_source`).
+        cfg
+            Control variables and settings.
+        model
+            The subject's ``opensim.Model`` (ranges, forward kinematics of the feet).
+
+        Returns
+        -------
+        SynthesisResult
+        """
+        t0 = time.perf_counter()
+        self.check_labels(cfg.labels)
+        batch = self.encode(src)
+        ref_foot = "right" if src.stances("right") else "left"
+        profile, tempo_used = self.tempo_map(src, cfg, ref_foot)
+        ratio = 1.0
+        if profile is not None:
+            own = [b - a for a, b in src.stances(ref_foot)]
+            ratio = float(np.median(profile.stance_frames)) / float(np.median(own))
+        chain = self.stance_chain(batch, src, cfg, tempo_ratio=ratio)
+        delta = self.stance_change(batch, chain, cfg)
+        t_chain = time.perf_counter() - t0
+        n_total, rate = len(src.motion), src.sampling_rate_hz
+        real = [asm.at_stance_frames(d, b - a) for d, (a, b) in zip(delta, batch.spans)]
+        blended, weight = asm.blend(n_total, batch.spans, real, cfg.taper_frac)
+        change = asm.fill_gaps(blended, rate, fade_s=cfg.fade_s)
+        change = asm.savgol(change, rate, cfg.savgol_window_s, cfg.savgol_polyorder) if cfg.savgol_window_s > 0 else change
+        motion = src.motion.copy()
+        motion.loc[:, list(Q_COLUMNS)] = src.q() + change
+        # the torques T' on the motion's frames, in the source's frame (left stances un-mirrored)
+        from biofatigue.learn import mirror
+
+        t_real = [asm.at_stance_frames(mirror(t, T_COLUMNS) if m else t, b - a)
+                  for t, m, (a, b) in zip(chain["t"], batch.mirrored, batch.spans)]
+        tq, _ = asm.blend(n_total, batch.spans, t_real, cfg.taper_frac)
+        torques = pd.DataFrame(asm.fill_gaps(tq, rate, fade_s=None), index=src.motion.index,
+                               columns=list(T_COLUMNS)).loc[:, list(JOINT_TORQUE_COLUMNS)]
+
+        # tempo: re-time the motion on the reference foot's stances
+        strides = {f: src.stances(f, valid_only=False) for f in FEET}
+        if profile is not None:
+            motion, torques, strides = _retime(motion, torques, src, ref_foot, profile, strides)
+        # the model's ranges, widened to what the source itself reaches (a walk leaves the
+        # translations' nominal range; a user's coordinate past its range stays theirs)
+        ranges = {c: (min(lo, float(src.motion[c].min())), max(hi, float(src.motion[c].max())))
+                  for c, (lo, hi) in asm.coordinate_ranges_deg(model, motion.columns).items()}
+        clamped = asm.clamp_to_ranges(motion, ranges)
+        post = self.post_process(motion, src, model, strides, cfg)
+        stance_q = self.stance_output(batch, delta)
+        rot_cols = [c for c in Q_COLUMNS if c not in consts.PELVIS_TRANSLATIONS]
+        src_step = asm.largest_step(src.motion, rot_cols)
+        out_step = asm.largest_step(motion, rot_cols)
+        ratios = {c: out_step[c] / src_step[c] for c in rot_cols if src_step[c] > 1e-6}
+        worst = max(ratios, key=ratios.get) if ratios else None
+        carried = [c for c in src.motion.columns if c not in Q_COLUMNS]
+        record = {
+            "source": str(src.path), "source_label": src.label, "frames_source": n_total,
+            "frames_output": len(motion), "sampling_rate_hz": rate,
+            "body_mass_kg": src.mass_kg, "body_height_m": src.height_m,
+            "control_variables": cfg.to_dict(), "tempo_used": tempo_used, "tempo_stance_ratio": ratio,
+            "models_sha256": self.models_sha256, "run_dir": str(self.run_dir),
+            "stances_used": {f: int(sum(1 for x in batch.foot if x == f)) for f in FEET},
+            "left_stances": "mirrored into right-foot form for the models, mirrored back",
+            "coordinates_synthesized": list(Q_COLUMNS[:-3]),
+            "root": post.pop("root_note"),
+            "coordinates_carried_over": carried,
+            "carried_over_note": "coordinates the models do not cover are the source's, frame for frame"
+                                 + (" (re-timed with the motion)" if profile is not None else ""),
+            "frames_without_stance": int(np.sum(weight == 0)),
+            "clamped_to_model_range": clamped,
+            "largest_step_ratio": {"max": ratios[worst] if worst else None, "coordinate": worst,
+                                   "goal": "<= 1.5 (largest frame-to-frame change vs the source's)"},
+            **post,
+            "intensity": chain["intensity"],
+            "notes": list(src.notes),
+            "timing_s": {"chain": t_chain, "total": time.perf_counter() - t0},
+        }
+        return SynthesisResult(motion, torques, stance_q, chain["t"], batch, strides, record)
+
+    def post_process(self, motion: pd.DataFrame, src: SourceMotion, model: Any,
+                     strides: dict[str, list[tuple[int, int]]], cfg: SynthesisConfig) -> dict[str, Any]:
+        """Foot skate measured and fixed by a horizontal root shift, aligned to the source's
+        root path (in place on ``motion``); returns what was measured."""
+        rate = src.sampling_rate_hz
+        n = len(motion)
+        contact = {f: asm.contact_weight(n, strides[f], cfg.roll_frac) for f in FEET}
+        vel = asm.planted_velocity(asm.foot_points(model, motion), rate)
+        before = asm.skate(vel, contact, cfg.skate_threshold_m_s)
+        src_contact = {f: asm.contact_weight(len(src.motion), src.stances(f, valid_only=False), cfg.roll_frac)
+                       for f in FEET}
+        src_skate = asm.skate(asm.planted_velocity(asm.foot_points(model, src.motion), rate), src_contact,
+                              cfg.skate_threshold_m_s)
+        out: dict[str, Any] = {"foot_skate_source": src_skate.to_dict(), "foot_skate_before_fix": before.to_dict()}
+        tx, tz = "pelvis_tx", "pelvis_tz"
+        root = src.motion[[tx, tz]].to_numpy(np.float64)
+        at_rest = float(np.ptp(root, axis=0).max()) < 0.05
+        if cfg.foot_skate_fix:
+            # the root starts where the source's does and moves so that the feet in contact stay
+            # put; where the synthesized steps are shorter or longer, the path is too
+            v_c = asm.skate_correction(vel, contact)
+            shift = np.cumsum(v_c, axis=0) / rate
+            shift -= shift[0]
+            motion[tx] = motion[tx].to_numpy() + shift[:, 0]
+            motion[tz] = motion[tz].to_numpy() + shift[:, 1]
+            after = asm.skate(vel, contact, cfg.skate_threshold_m_s, shift_velocity=v_c)
+            out["foot_skate_after_fix"] = after.to_dict()
+            out["root_shift_max_m"] = float(np.abs(shift).max())
+            out["root_shift_end_m"] = float(np.linalg.norm(shift[-1]))
+            note = ("the source's root at rest (IMU IK): the horizontal path is reconstructed from the planted "
+                    "feet, from the source's position" if at_rest else
+                    "the source's root path, shifted horizontally so that feet in contact do not slide (same "
+                    "start and heading; root_shift_max_m says how far it departs)")
+        else:
+            note = "the source's root path (no foot-skate fix)"
+        out["root_note"] = note
+        return out
+
+
+def _retime(motion: pd.DataFrame, torques: pd.DataFrame, src: SourceMotion, ref_foot: str, profile,
+            strides: dict[str, list[tuple[int, int]]]):
+    """Fatigue Tempo decode of the whole motion onto ``profile``'s stance and swing durations.
+
+    Swings stay the profile's only where the source's gap is an ordinary swing (<= 2x its median
+    swing); a longer gap (a turn, a pause) keeps its own length scaled by the stride-time ratio.
+    """
+    from biofatigue import tempo
+
+    stances = src.stances(ref_foot)
+    frame_col = "__frame__"
+    data = pd.concat([motion, torques.add_prefix("__t__")], axis=1)
+    data[frame_col] = np.arange(len(motion), dtype=np.float64)
+    enc, tmap = tempo.encode(data, stances, method="cubic")
+    target = profile.tempo_map(tmap)
+    gaps = np.array(tmap.swing_frames, float)
+    med_gap = float(np.median(gaps)) if gaps.size else 0.0
+    src_stride = float(np.median(np.array(tmap.stance_frames) + np.append(gaps, np.median(gaps) if gaps.size else 0)))
+    tgt_sw = np.array(profile.swing_frames or target.swing_frames, float)
+    tgt_stride = float(np.median(profile.stance_frames) + (np.median(tgt_sw) if tgt_sw.size else 0))
+    swings = list(target.swing_frames)
+    for i, g in enumerate(gaps):
+        if g > 2 * med_gap:
+            swings[i] = int(round(g * tgt_stride / max(src_stride, 1.0)))
+    target = tempo.TempoMap(target.stance_frames, (tmap.gap_frames[0], *swings, tmap.gap_frames[-1]),
+                            tmap.frames_per_stance, tmap.frames_per_swing, tmap.sampling_rate_hz,
+                            tmap.time_start_s)
+    out = tempo.decode(enc, target)
+    orig_pos = out[frame_col].to_numpy()
+    n_new = len(out)
+    rate = src.sampling_rate_hz
+    index = pd.Index(src.time_s[0] + np.arange(n_new) / rate, name="time")
+
+    def new_frame(k):
+        return int(np.clip(np.searchsorted(orig_pos, k - 1e-9), 0, n_new))
+
+    new_strides = {f: [(new_frame(a), new_frame(b)) for a, b in strides[f]] for f in strides}
+    m = out[list(motion.columns)]
+    m.index = index
+    t = out[[f"__t__{c}" for c in torques.columns]]
+    t.columns = list(torques.columns)
+    t.index = index
+    return m, t, new_strides
+
+
+def write_outputs(result: SynthesisResult, out: Path, src: SourceMotion, model: Any,
+                  model_given: Path | None) -> dict[str, Path]:
+    """Write the motion (``.mot``, the source's units), the torques (``.sto``), the model beside it
+    (unless one was given) and the run record; all atomically."""
+    from biofatigue.io import write_table
+    from biofatigue.model import write_model
+    from biofatigue.provenance import write_output_record
+
+    out = Path(out)
+    motion = result.motion.copy()
+    in_degrees = True
+    from biofatigue.io import read_table
+
+    src_table = read_table(src.path)
+    if src_table.in_degrees is False:
+        rot = [c for c in motion.columns if c not in consts.NOT_CONVERTED_TO_DEGREES]
+        motion[rot] = np.deg2rad(motion[rot].to_numpy())
+        in_degrees = False
+    motion = motion.round(8) + 0.0
+    header = (f"biofatigue synthesize: fatigued motion from {src.label} "
+              f"(profiles {', '.join(f'{p} {w:g}' for p, w in result.record['control_variables']['profiles'].items())})")
+    paths = {"motion": write_table(out, motion, in_degrees=in_degrees,
+                                   metadata={"DataRate": f"{src.sampling_rate_hz:g}"}, header=header)}
+    torque_path = out.with_name(out.stem + "_torques.sto")
+    paths["torques"] = write_table(torque_path, result.torques.round(6) + 0.0, in_degrees=False,
+                                   header="biofatigue synthesize: synthesized joint torques T' (N m), stances blended")
+    if model_given is None:
+        paths["model"] = write_model(model, out.with_name(out.stem + "_model.osim"))
+    record = dict(result.record)
+    record["outputs"] = {k: str(v) for k, v in paths.items()}
+    record["model"] = str(model_given) if model_given is not None else str(paths["model"])
+    paths["record"] = write_output_record(out, "synthesize", record, seed=result.record["control_variables"]["seed"])
+    return paths
+
+
+def outputs_of(out: Path, model_given: Path | None) -> list[Path]:
+    """The files :func:`write_outputs` writes for ``out`` (for checks before any work)."""
+    out = Path(out)
+    files = [out, out.with_name(out.stem + "_torques.sto"), out.with_name(out.name + ".run.json")]
+    if model_given is None:
+        files.append(out.with_name(out.stem + "_model.osim"))
+    return files
+
+
+def record_json(result: SynthesisResult) -> str:
+    return json.dumps(result.record, indent=1, default=str)
