@@ -38,8 +38,12 @@ def _visits(value: str | None) -> tuple[str, ...] | None:
               help="Write the true transfer motions (A's fatigued walk with B's fatigue profile) "
                    "for every ordered pair of subjects (default: on for the demo preset).")
 @click.option("--force", is_flag=True, default=False,
-              help="Replace a synthetic tree of another configuration in OUT_ROOT (a folder holding "
-                   "anything else is never touched).")
+              help="Replace a synthetic tree of another configuration in OUT_ROOT. Removes exactly "
+                   "the files the generator wrote there, as listed in truth/generated_files.json "
+                   "(for a tree without that list: raw/subject_info.csv, the <LOC>.csv sensor files "
+                   "in raw/OG_<visit>_raw/<sub>/ and interim/OG_<visit>_<segment>/<sub>/, and "
+                   "the files in truth/), and the folders they leave empty. Every other file is "
+                   "kept; a folder holding no synthetic tree is never touched.")
 def synth(out_root: Path, preset: str, n_subjects: int | None, minutes: float | None,
           visits: str | None, seed: int | None, no_torques: bool, transfer: bool | None,
           force: bool) -> None:

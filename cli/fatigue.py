@@ -6,6 +6,8 @@ from pathlib import Path
 
 import click
 
+from biofatigue.cli._guard import in_range as _in_range
+from biofatigue.cli._guard import refuse_overwrites
 from biofatigue.consts import DUO_GAIT_SAMPLING_RATE_HZ
 from biofatigue.errors import ValidationError
 
@@ -50,12 +52,17 @@ def simulate_cmd(torques_path: str, level: float, out_path: str, plot_path: str 
     from biofatigue.intensity import IntensityConfig, simulate
     from biofatigue.io import read_table, write_table
 
+    refuse_overwrites({"torques": torques_path}, {"output": out_path, "figure": plot_path})
+    from biofatigue.intensity._capacity import MASS_RANGE_KG, MAX_TIME_SCALE, MAX_TORQUE_NM
+
+    _in_range("--level", level, 0.0, 1.0)
+    _in_range("--mass-kg", mass_kg, *MASS_RANGE_KG, unit=" kg")
+    _in_range("--lambda", lam, 0.0, 1.0)
+    _in_range("--time-scale", time_scale, 0.0, MAX_TIME_SCALE, low_open=True)
     log = logging.getLogger("biofatigue.fatigue")
     kwargs = {}
     if mass_kg is not None:
         kwargs["mass_kg"] = mass_kg
-    else:
-        log.warning("no --mass-kg given: maximum torques assume %.0f kg", IntensityConfig.mass_kg)
     if lam is not None:
         kwargs["default_lambda"] = lam
     if time_scale is not None:
@@ -65,6 +72,13 @@ def simulate_cmd(torques_path: str, level: float, out_path: str, plot_path: str 
     config = IntensityConfig(**kwargs)
     _prepare_outputs(out_path, figure=plot_path)
     table = read_table(torques_path)
+    from biofatigue.intensity import joint_columns
+    from biofatigue.io import check_finite
+
+    check_finite(table, torques_path, columns=list(joint_columns(table.data.columns)),
+                 what="torque", limit=MAX_TORQUE_NM, unit="N m")
+    if mass_kg is None:  # warned once the inputs are known to be good
+        log.warning("no --mass-kg given: maximum torques assume %.0f kg", IntensityConfig.mass_kg)
     result = simulate(table.data, level, config=config, path=torques_path)
     write_table(out_path, result.fatigued, in_degrees=table.in_degrees, metadata=table.metadata,
                 header=f"3CC-lambda fatigued torques, level {level:g}")
@@ -114,6 +128,8 @@ def _prepare_outputs(*paths: str | Path | None, figure: str | Path | None = None
 def _parse_mvts(texts: tuple[str, ...]) -> dict[str, tuple[float, float]]:
     """``("knee_angle_r=1.5,3.1", "hip_rotation=0.9,0.7")`` -> {coordinate: (pos, neg)}; a name
     without its side sets both sides; a coordinate given twice is a click error."""
+    import math
+
     from biofatigue.intensity import COORDINATE_STRENGTH
 
     out: dict[str, tuple[float, float]] = {}
@@ -124,9 +140,9 @@ def _parse_mvts(texts: tuple[str, ...]) -> dict[str, tuple[float, float]]:
             pair = tuple(float(v) for v in values.split(","))
         except ValueError:
             pair = ()
-        if len(pair) != 2:
-            raise click.BadParameter(f"expected COORD=POS,NEG in N m/kg (e.g. knee_angle_r=1.5,3.1), "
-                                     f"got {text!r}", param_hint="--mvt")
+        if len(pair) != 2 or not all(math.isfinite(v) and v > 0 for v in pair):
+            raise click.BadParameter(f"expected COORD=POS,NEG, two positive N m/kg values "
+                                     f"(e.g. knee_angle_r=1.5,3.1), got {text!r}", param_hint="--mvt")
         sides = [f"{name}_{s}" for s in ("r", "l") if f"{name}_{s}" in COORDINATE_STRENGTH]
         for coord in sides if name not in COORDINATE_STRENGTH and sides else [name]:
             if coord in out:
@@ -196,6 +212,10 @@ def pinn_cmd(out_dir: str, joint: str, adam_steps: int | None, lbfgs_steps: int 
                                       train_pinn)
     from biofatigue.provenance import write_run_record
 
+    refuse_overwrites({}, {"weights": Path(out_dir) / "pinn_weights.pt",
+                           "configuration": Path(out_dir) / "pinn_config.json"}, records=False)
+    _in_range("--adam-steps", adam_steps, 0, 10_000_000)
+    _in_range("--lbfgs-steps", lbfgs_steps, 0, 10_000_000)
     if joint not in JOINT_GROUPS:
         raise ValidationError("unknown joint region", column="--joint",
                               expected=sorted(JOINT_GROUPS), actual=joint)
@@ -274,6 +294,8 @@ def profile_cmd(strides: str, out_path: str | None, rate_hz: float, keep_outlier
     """Tempo profile (stance/swing durations, mean and CV) of a DUO-GAIT stride table."""
     from biofatigue.tempo import TempoProfile
 
+    refuse_overwrites({"stride table": strides}, {"profile": out_path})
+    _in_range("--rate-hz", rate_hz, 0.0, 100_000.0, low_open=True, unit=" Hz")
     prof = TempoProfile.from_strides(_one_foot(strides, foot), sampling_rate_hz=rate_hz,
                                      exclude_outliers=not keep_outliers,
                                      exclude_turning=not keep_turns, name=Path(strides).stem,
@@ -297,8 +319,10 @@ def _one_foot(path: str, foot: str | None):
 
     from biofatigue.tempo import foot_rows
 
+    from biofatigue.io._csv import read_csv_strict
+
     try:
-        df = pd.read_csv(path)
+        df = read_csv_strict(path, what="stride table")
     except (OSError, pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
         raise ValidationError(f"cannot read stride table: {exc}", path=path) from None
     if "foot" not in df.columns:
@@ -334,8 +358,13 @@ def encode_cmd(motion: str, strides: str, foot: str | None, out_path: str, map_p
     from biofatigue.io import read_table, write_table
     from biofatigue.tempo import encode, stances_on_motion
 
+    refuse_overwrites({"motion": motion, "stride table": strides},
+                      {"output": out_path, "tempo map": map_path})
     _prepare_outputs(out_path, map_path)
     table = read_table(motion)
+    from biofatigue.io import check_finite
+
+    check_finite(table, motion, what="coordinate")
     rows = _one_foot(strides, foot)
     stances, n_excluded = stances_on_motion(rows, table.data.index.to_numpy(float), path=strides)
     if not stances:
@@ -368,8 +397,13 @@ def decode_cmd(encoded: str, map_path: str, profile_path: str | None, out_path: 
     from biofatigue.io import read_table, write_table
     from biofatigue.tempo import TempoMap, TempoProfile, decode
 
+    refuse_overwrites({"encoded motion": encoded, "tempo map": map_path, "profile": profile_path},
+                      {"output": out_path})
     _prepare_outputs(out_path)
     table = read_table(encoded)
+    from biofatigue.io import check_finite
+
+    check_finite(table, encoded, what="coordinate")
     tm = TempoMap.load(map_path)
     if profile_path:
         tm = TempoProfile.load(profile_path).tempo_map(like=tm)

@@ -39,6 +39,12 @@ def train(run_dir: Path, models: str, config_path: Path | None, epochs: int | No
     from biofatigue.learn import load_config, train_models, with_overrides
     from biofatigue.resources import pipeline_file
 
+    if config_path is not None and config_path.resolve().is_relative_to((run_dir / "models").resolve()):
+        raise ValidationError("train would write over its --config: RUN_DIR/models/ is rewritten",
+                              path=config_path, column="--config",
+                              expected=f"a configuration outside {run_dir / 'models'}",
+                              actual=str(config_path))
+
     cfg = load_config(config_path if config_path is not None else pipeline_file("train"))
     cfg = with_overrides(cfg, epochs=epochs, device=device, seed=seed, threads=threads)
     out = train_models(run_dir, cfg, models, restart=restart)
@@ -157,12 +163,16 @@ def transfer(run_dir: Path, truth_root: Path | None, visit: str, max_stances: in
         click.echo(json.dumps(r, indent=2))
         return
     a, e = r["accuracy_split"], r["accuracy_effect_split"]
+
+    def pct(x: float | None) -> str:  # None: no case of that kind
+        return "n/a" if x is None else f"{x:.1%}"
+
     click.echo(f"CVAE vs true transfers ({r['n_cases']} cases, {r['n_control_stances']} control stances; "
                f"chance {r['chance']:.1%}):")
-    click.echo(f"  fatigued torques:  {a['all']:.1%} (B other than A {a['other_subjects']:.1%}, B = A "
-               f"{a['own_subject']:.1%}); subject-mean decoder {r['baseline_subject_mean']:.1%}")
-    click.echo(f"  fatigue effects:   {e['all']:.1%} (B other than A {e['other_subjects']:.1%}, B = A "
-               f"{e['own_subject']:.1%})")
+    click.echo(f"  fatigued torques:  {pct(a['all'])} (B other than A {pct(a['other_subjects'])}, B = A "
+               f"{pct(a['own_subject'])}); subject-mean decoder {pct(r['baseline_subject_mean'])}")
+    click.echo(f"  fatigue effects:   {pct(e['all'])} (B other than A {pct(e['other_subjects'])}, B = A "
+               f"{pct(e['own_subject'])})")
     click.echo(f"R^2 against the target: decoded {r['r2_decoded_vs_target_mean']:.3f}, unchanged control "
                f"stance {r['r2_unchanged_control_vs_target_mean']:.3f}")
     click.echo(f"written: {run_dir / 'models' / 'evaluation' / 'cvae_transfer.json'} (+ .png)")

@@ -40,8 +40,13 @@ def model() -> None:
 def build(out: Path, height_cm: float | None, mass_kg: float | None, model_path: Path | None,
           no_imu_frames: bool, allow_turns: bool) -> None:
     """Write the model to OUT (.osim), ready for the OpenSim GUI, OpenSense and biofatigue."""
+    from biofatigue.cli._guard import refuse_overwrites
     from biofatigue.model import load_model, model_info, prepare_for_overground, write_model
 
+    refuse_overwrites({"--model": model_path}, {"output": out})
+    from biofatigue.cli._guard import check_body
+
+    check_body(height_cm, mass_kg)
     m = load_model(model_path, height_cm=height_cm, mass_kg=mass_kg, imu_frames=not no_imu_frames)
     if allow_turns:
         prepare_for_overground(m)

@@ -6,11 +6,13 @@ record next to it (``<output>.run.json``: options, versions).
 
 from __future__ import annotations
 
+import math
 import sys
 from pathlib import Path
 
 import click
 
+from biofatigue.cli._guard import check_body, in_range, refuse_overwrites, sensor_files
 from biofatigue.errors import ValidationError
 
 
@@ -28,20 +30,24 @@ def _parse_floats(text: str | None, n: int, option: str, sep: str) -> tuple[floa
         values = tuple(float(p) for p in parts)
     except ValueError:
         values = ()
-    if len(values) != n:
+    if len(values) != n or not all(math.isfinite(v) for v in values):
         raise ValidationError(f"bad {option} value", column=option,
-                              expected=sep.join(["number"] * n), actual=text)
+                              expected=sep.join(["number"] * n) + " (finite)", actual=text)
     return values
 
 
 def _lowpass(text: str) -> float | None:
-    if text.strip().lower() in ("none", "off", "0"):
+    """``--lowpass-hz``: a finite cut-off > 0 Hz, or ``none`` (no filter). 0 is not a spelling of
+    "no filter": it is refused like any other cut-off that is not positive."""
+    if text.strip().lower() == "none":
         return None
     try:
         value = float(text)
     except ValueError:
+        value = math.nan
+    if not (math.isfinite(value) and value > 0):
         raise ValidationError("bad --lowpass-hz value", column="--lowpass-hz",
-                              expected="a cut-off in Hz, or 'none'", actual=text) from None
+                              expected="a cut-off > 0 Hz, or 'none' for no filter", actual=text)
     return value
 
 
@@ -87,8 +93,14 @@ def ik(orientations: Path, out: Path, model: Path | None, height_cm: float | Non
     pelvis_imu, tibia_r_imu, femur_r_imu) or a Physilog sensor folder (<LOC>.csv files: SA, ST,
     RL, LL, RF, LF, ...), whose orientations are taken from the device or fused with ahrs.
     """
-    from biofatigue.pipeline._single import run_ik_command
+    from biofatigue.pipeline._single import ik_outputs, run_ik_command
 
+    inputs = {"orientations": orientations, "model": model}
+    if orientations.is_dir():
+        inputs.update(sensor_files(orientations))
+    refuse_overwrites(inputs, ik_outputs(out))
+    check_body(height_cm, mass_kg)
+    in_range("--accuracy", accuracy, 0.0, 1.0, low_open=True)
     window = _parse_floats(calibration_window, 2, "--calibration-window", ":")
     s2o = _parse_floats(sensor_to_opensim, 3, "--sensor-to-opensim", ",")
     config = run_ik_command(orientations, out, model=model, height_cm=height_cm, mass_kg=mass_kg,
@@ -133,6 +145,11 @@ def events(foot: Path, out: Path, side: str | None, stance_threshold_rad_s: floa
                               actual=out.suffix or "no suffix")
     codes = {"LF": "left", "RF": "right"}
     if foot.is_dir():
+        for c in codes:
+            if (foot / f"{c}.csv").exists() and not (foot / f"{c}.csv").is_file():
+                raise ValidationError("a foot sensor file is not a regular file", path=foot / f"{c}.csv",
+                                      expected="a Physilog export or cut file",
+                                      actual="a folder" if (foot / f"{c}.csv").is_dir() else "not a file")
         files = {f: foot / f"{c}.csv" for c, f in codes.items() if (foot / f"{c}.csv").is_file()}
         if not files:
             raise ValidationError("no foot sensor file in this folder", path=foot,
@@ -145,6 +162,9 @@ def events(foot: Path, out: Path, side: str | None, stance_threshold_rad_s: floa
                                   expected="a file named LF.csv / RF.csv, or --foot left|right",
                                   actual=foot.name)
         files = {name: foot}
+    refuse_overwrites({f"{f} foot sensor file": p for f, p in files.items()}, {"stride table": out})
+    in_range("--stance-threshold-rad-s", stance_threshold_rad_s, 0.0, 100.0, low_open=True,
+             unit=" rad/s")
     config = ImuEventConfig()
     if stance_threshold_rad_s is not None:
         config = dataclasses.replace(config, stance_gyr_threshold_rad_s=stance_threshold_rad_s)
@@ -180,13 +200,21 @@ def events(foot: Path, out: Path, side: str | None, stance_threshold_rad_s: floa
                    "output header).")
 @click.option("--lowpass-hz", default=None,
               help="Low-pass cut-off for the coordinates before differentiation (zero-phase "
-                   "Butterworth), or 'none' [default: InverseDynamicsConfig.lowpass_hz, 6 Hz].")
+                   "Butterworth) > 0 Hz, or 'none' for no filter [default: "
+                   "InverseDynamicsConfig.lowpass_hz, 6 Hz].")
+@click.option("--in-degrees", "in_degrees", type=click.Choice(["yes", "no"]), default=None,
+              help="Whether the motion's angles are in degrees. Needed when its header has no "
+                   "inDegrees line (OpenSim would read radians, silently); must agree with the "
+                   "header where it has one. Recorded in <out>.run.json.")
 def inverse_dynamics(motion: Path, out: Path, model: Path | None, height_cm: float | None,
-                     mass_kg: float | None, external_loads: Path | None, lowpass_hz: str | None) -> None:
+                     mass_kg: float | None, external_loads: Path | None, lowpass_hz: str | None,
+                     in_degrees: str | None) -> None:
     """Joint moments from a motion with OpenSim inverse dynamics.
 
     IK.mot is a coordinates file as IK writes it (degrees where the header says inDegrees=yes;
-    the patella knee_*_beta columns stay in radians).
+    the patella knee_*_beta columns stay in radians). A header without inDegrees needs
+    --in-degrees yes|no. Every pelvis, leg and lumbar coordinate the model leaves free (not
+    locked, not coupled) must have a column; others (arms) keep the model's default value.
     """
     import dataclasses
 
@@ -195,16 +223,29 @@ def inverse_dynamics(motion: Path, out: Path, model: Path | None, height_cm: flo
     if model is not None and (height_cm is not None or mass_kg is not None):
         raise ValidationError("--height-cm/--mass-kg scale the default model only", column="--model",
                               expected="either --model or --height-cm/--mass-kg", actual="both")
+    refuse_overwrites({"motion": motion, "model": model, "external loads": external_loads},
+                      {"output": out})
+    check_body(height_cm, mass_kg)
+    options = {} if lowpass_hz is None else {"lowpass_hz": _lowpass(lowpass_hz)}
+    from biofatigue.dynamics._inverse_dynamics import angle_unit
+    from biofatigue.io import read_table
+
+    table = read_table(motion)  # the angle unit is decided before any model is built
+    degrees = angle_unit(table.in_degrees, None if in_degrees is None else in_degrees == "yes", motion)
     the_model = model
     if model is None:
         from biofatigue.model import load_model
 
         the_model = load_model(height_cm=height_cm, mass_kg=mass_kg)
-    options = {} if lowpass_hz is None else {"lowpass_hz": _lowpass(lowpass_hz)}
-    stage = InverseDynamics(the_model, external_loads=external_loads, **options).compute(motion)
+    stage = InverseDynamics(the_model, external_loads=external_loads, **options)
+    from biofatigue.consts import DEFAULT_MOTION_COORDINATES
+
+    stage.compute(motion, in_degrees=degrees, required_coordinates=DEFAULT_MOTION_COORDINATES)
     stage.write(out)
     _record(out, "id", {"motion": str(motion), "model": str(model) if model else "biofatigue default",
                         "height_cm": height_cm, "mass_kg": mass_kg,
+                        "in_degrees": degrees,
+                        "in_degrees_from": "header" if table.in_degrees is not None else "--in-degrees",
                         "stage": dataclasses.asdict(stage.config()),
                         "missing_coordinates": stage.missing_coordinates_,
                         "frames_per_s": stage.frames_per_s_})
@@ -216,6 +257,28 @@ def inverse_dynamics(motion: Path, out: Path, model: Path | None, height_cm: flo
 def _split(values: tuple[str, ...]) -> list[str] | None:
     out = [v.strip() for item in values for v in item.split(",") if v.strip()]
     return out or None
+
+
+def _inside(path: Path, folder: Path) -> bool:
+    try:
+        return path.resolve().is_relative_to(folder.resolve())
+    except OSError:
+        return False
+
+
+def _refuse_run_dir_over_inputs(root: Path, out: Path, model: Path | None) -> None:
+    """The run directory may be neither the dataset root nor inside its raw/, interim/ or truth/
+    (its trial folders would sit among the recordings), and --model may not be inside it (a
+    trial's model.osim would replace it)."""
+    if _inside(out, root) and (out.resolve() == root.resolve()
+                               or any(_inside(out, root / sub) for sub in ("raw", "interim", "truth"))):
+        raise ValidationError("the run directory would be written among the dataset's recordings",
+                              path=out, column="--out",
+                              expected=f"a folder outside {root} (or beside raw/ and interim/)",
+                              actual=str(out))
+    if model is not None and _inside(model, out):
+        raise ValidationError("the run directory would write over the --model file", path=model,
+                              column="--model", expected=f"a model outside {out}", actual=str(model))
 
 
 @click.command("preprocess")
@@ -254,6 +317,7 @@ def preprocess(root: Path | None, out: Path | None, pipeline: str, workers: int,
         return
     if root is None or out is None:
         raise click.UsageError("ROOT and --out are required")
+    _refuse_run_dir_over_inputs(root, out, model)
     from biofatigue.pipeline import Preprocess
 
     run = Preprocess(pipeline, workers=workers, subjects=_split(subjects), visits=_split(visits),

@@ -1,4 +1,4 @@
-"""``biofatigue report``: gait-parameter report (table, text summary, figure) of a run directory."""
+"""``biofatigue report``: the run report (report.html with figures and tables beside it)."""
 
 from __future__ import annotations
 
@@ -11,24 +11,59 @@ import click
 @click.argument("run_dir", type=click.Path(exists=True, file_okay=False, path_type=Path))
 @click.option("--out", "out", type=click.Path(file_okay=False, path_type=Path),
               help="Output folder (default: RUN_DIR/report).")
-@click.option("--no-figure", is_flag=True, help="Write only the CSV table and the text summary.")
-def report(run_dir: Path, out: Path | None, no_figure: bool) -> None:
-    """Gait parameters of every trial in a preprocessed RUN_DIR.
+@click.option("--no-figure", is_flag=True,
+              help="Write only the gait-parameter CSV table and the text summary (no page, no figures).")
+@click.option("--reference", "references", multiple=True, metavar="[SUBJECT/VISIT_CONDITION=]PATH",
+              help="Reference system for stride and stance times: an OptoGait CSV export or a "
+                   "stride table with DUO-GAIT's columns (name the trial unless the run has one), "
+                   "or a folder laid out as a synthetic dataset's truth. Repeatable.")
+@click.option("--synthesized", type=click.Path(exists=True, file_okay=False, path_type=Path),
+              default=None, help="Folder of synthesized motions (*.mot with <name>.mot.run.json).")
+@click.option("--evaluation", type=click.Path(exists=True, file_okay=False, path_type=Path),
+              default=None, help="Folder of evaluation tables (table_I.md, table_II.md, summary.json, *.png).")
+@click.option("--truth", type=click.Path(exists=True, file_okay=False, path_type=Path), default=None,
+              help="Ground truth of a synthetic dataset (default: <dataset_root>/truth from run.json).")
+@click.option("--capacity-trial", default=None, metavar="SUBJECT/VISIT_CONDITION",
+              help="Trial whose torques drive the 3CC-lambda capacity curves (default: first control).")
+@click.option("--workers", type=int, default=2, show_default=True, help="Processes reading the trials.")
+def report(run_dir: Path, out: Path | None, no_figure: bool, references: tuple[str, ...],
+           synthesized: Path | None, evaluation: Path | None, truth: Path | None,
+           capacity_trial: str | None, workers: int) -> None:
+    """Report of a preprocessed (and possibly trained) RUN_DIR.
 
-    Reads each trial's strides.csv (RUN_DIR/<sub>/<visit>_<condition>/), applies DUO-GAIT's
-    outlier rules and writes per subject, visit and condition the mean, CV and left/right
-    symmetry index of stride length, clearance, stride/stance/swing time, stance ratio, cadence
-    and speed: gait_parameters.csv, gait_parameters.txt and gait_parameters.png (per-stride
-    times and control-vs-fatigue box plots).
+    Writes report.html, one self-contained page (figures embedded, no network reference,
+    printable) with the sections the run has data for: the run (trials, status, configuration,
+    versions); gait parameters with DUO-GAIT's names (_avg, _CV, _SI) per subject, per side and
+    pooled, control vs fatigue with Cohen's d_z, Wilcoxon signed-rank tests and a noise rule;
+    joint angles and moments over the normalised gait cycle; the learned stages (metrics.json
+    figures, fatigue profiles, 3CC-lambda capacity); synthesized motions; evaluation tables; a
+    reference system (Bland-Altman). Every figure is also written as PNG and every table as CSV
+    beside it, with gait_parameters.csv/.txt/.png as before.
     """
-    from biofatigue.parameters import collect_run_strides, GaitParameters, write_gait_report
     from biofatigue.provenance import write_run_record
 
-    strides = collect_run_strides(run_dir)
-    result = GaitParameters().calculate(strides)
     out = out or run_dir / "report"
-    paths = write_gait_report(out, result, title=f"Gait parameters: {run_dir.name}",
-                              figure=not no_figure)
-    write_run_record(out, {"run_dir": str(run_dir), "figure": not no_figure}, name="report.run.json")
+    config = {"run_dir": str(run_dir), "figure": not no_figure, "references": list(references),
+              "synthesized": str(synthesized) if synthesized else None,
+              "evaluation": str(evaluation) if evaluation else None,
+              "truth": str(truth) if truth else None, "capacity_trial": capacity_trial,
+              "workers": workers}
+    if no_figure:
+        from biofatigue.parameters import GaitParameters, collect_run_strides, write_gait_report
+
+        result = GaitParameters().calculate(collect_run_strides(run_dir))
+        paths = write_gait_report(out, result, title=f"Gait parameters: {run_dir.name}", figure=False)
+        write_run_record(out, config, name="report.run.json")
+        click.echo((out / "gait_parameters.txt").read_text(encoding="utf-8"))
+        click.echo("report written: " + ", ".join(str(p) for p in paths.values()))
+        return
+    from biofatigue.report import ReportOptions, build_report
+
+    rep = build_report(run_dir, out, ReportOptions(
+        references=tuple(references), synthesized=synthesized, evaluation=evaluation, truth=truth,
+        workers=workers, capacity_trial=capacity_trial))
+    write_run_record(out, {**config, "sections": rep.sections, "seconds": rep.seconds},
+                     name="report.run.json")
     click.echo((out / "gait_parameters.txt").read_text(encoding="utf-8"))
-    click.echo("report written: " + ", ".join(str(p) for p in paths.values()))
+    click.echo(f"{len(rep.files)} figures and tables beside the page in {out}")
+    click.echo(f"report written: {rep.html}")

@@ -256,7 +256,10 @@ def read_subject_info(path: str | os.PathLike, *, require_physiology: bool = Tru
     path = Path(path)
     if not path.is_file():
         raise ValidationError("subject info file not found", path=path)
-    raw = pd.read_csv(path, dtype=str, keep_default_na=False, skipinitialspace=True)
+    from biofatigue.io._csv import read_csv_strict
+
+    raw = read_csv_strict(path, what="subject info", dtype=str, keep_default_na=False,
+                          skipinitialspace=True)
     raw.columns = [c.strip() for c in raw.columns]
     required = SUBJECT_INFO_COLUMNS + (PHYSIOLOGY_COLUMNS if require_physiology else ())
     missing = [c for c in required if c not in raw.columns]

@@ -113,7 +113,7 @@ def read_interim(
     if not _is_interim_header(first):
         raise ValidationError("unexpected interim file header", path=path, line=1,
                               expected=repr(INTERIM_HEADER), actual=repr(first))
-    frame = _read_numeric(path, 1, list(range(8)), {i: np.float64 for i in range(8)})
+    frame = _read_numeric(path, 1, list(range(8)), {i: np.float64 for i in range(8)}, width=8)
     index = frame[0].to_numpy()
     time_s = frame[1].to_numpy()
     notes = []

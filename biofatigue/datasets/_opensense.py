@@ -285,6 +285,12 @@ def sensor_orientations(
         raise ValidationError("unknown sensor codes", column="sensors", expected=", ".join(SENSOR_CODES), actual=unknown or sensors)
     if len(set(sensors)) != len(sensors):
         raise ValidationError("sensor listed twice", column="sensors", expected="unique codes", actual=sensors)
+    for s in sensors:
+        p = folder / f"{s}.csv"
+        if p.exists() and not p.is_file():
+            raise ValidationError("a sensor file is not a regular file", path=p,
+                                  expected=f"{s}.csv a Physilog export or cut file",
+                                  actual="a folder" if p.is_dir() else "not a regular file")
     missing = [s for s in sensors if not (folder / f"{s}.csv").is_file()]
     if missing:
         raise ValidationError(f"sensor file(s) missing: {', '.join(s + '.csv' for s in missing)}", path=folder,
@@ -306,6 +312,7 @@ def sensor_orientations(
     _check_time_base(ref, recs)
 
     quats, prov = [], {}
+    raw_problem: dict[str, str] = {}
     for s in sensors:
         rec = recs[s]
         q, p = None, None
@@ -315,11 +322,25 @@ def sensor_orientations(
             elif rec.source == "interim":
                 raw_path = (Path(raw_folder) / f"{s}.csv") if raw_folder else raw_counterpart(rec.path)
                 if raw_path is not None and Path(raw_path).is_file():
-                    raw = read_physilog(raw_path, s, config=read_config, channels=("gyr", "acc", "quat"))
-                    if raw.has_quaternions:
+                    try:
+                        raw = read_physilog(raw_path, s, config=read_config, channels=("gyr", "acc", "quat"))
+                    except ValidationError as exc:
+                        if source == "raw":
+                            raise
+                        # auto: an unusable raw recording (e.g. 0 bytes) does not block a valid
+                        # cut file; its orientation is fused instead, and the provenance says why
+                        log.warning("%s: raw recording not usable, orientation fused instead: %s",
+                                    rec.path, exc)
+                        raw, raw_problem[s] = None, str(exc)
+                    if raw is not None and raw.has_quaternions:
                         q, p = device_orientation_for_segment(rec, raw)
                         p["segment_file"] = str(rec.path)
             if q is None and source == "raw":
+                if rec.source == "raw":
+                    raise ValidationError("no device quaternions for this sensor: the raw export has "
+                                          "no quaternion columns", path=rec.path,
+                                          expected="Quat W, Quat X, Quat Y, Quat Z columns (or --source auto|ahrs)",
+                                          actual="a raw export without quaternions")
                 raise ValidationError("no device quaternions for this sensor (no raw recording found)", path=rec.path,
                                       expected="a raw Physilog export with Quat columns (or --raw-folder)",
                                       actual="interim file only")
@@ -328,7 +349,8 @@ def sensor_orientations(
             q, p = est.orientations_, {**est.provenance_, "file": str(rec.path)}
         log.debug("%s: orientation from %s", rec.path, p["source"])
         quats.append(np.asarray(q, dtype=float))
-        prov[s] = {**p, **({"trimmed_samples": trimmed[s]} if s in trimmed else {})}
+        prov[s] = {**p, **({"trimmed_samples": trimmed[s]} if s in trimmed else {}),
+                   **({"raw_recording_unusable": raw_problem[s]} if s in raw_problem else {})}
     return SensorOrientations(time_s=ref.time_s.copy(), sampling_rate_hz=ref.sampling_rate_hz, sensors=sensors,
                               labels=out_labels, quaternions=np.stack(quats, axis=1), provenance=prov,
                               repairs={s: r.repairs for s, r in recs.items()}, recordings=recs)
@@ -357,11 +379,20 @@ def _common_time_span(recs: dict[str, SensorRecording], config: ReadConfig
         n_start = int(np.argmax(keep)) if keep.any() else len(t)
         n_end = len(t) - n_start - int(keep.sum())
         if (n_start + n_end) / rate > config.max_trim_s or not keep.any():
-            raise ValidationError("the sensors' recordings do not cover the same time span",
-                                  path=rec.path,
-                                  expected=f"at most {config.max_trim_s:g} s outside the span all "
-                                           f"sensors cover ({start:.3f}-{stop:.3f} s)",
-                                  actual=f"{t[0]:.3f}-{t[-1]:.3f} s")
+            # name the sensor that limits the span (the short recording), not the one cut
+            if n_end >= n_start or not keep.any():
+                short = min(recs.values(), key=lambda r: float(r.time_s[-1]))  # ends first
+            else:
+                short = max(recs.values(), key=lambda r: float(r.time_s[0]))  # starts last
+            if short is rec:
+                short = next(r for r in recs.values() if r is not rec)
+            raise ValidationError("the sensors' recordings do not cover the same time span "
+                                  f"({short.path.name} is shorter than {rec.path.name})",
+                                  path=short.path,
+                                  expected=f"the span of {rec.path.name} ({t[0]:.3f}-{t[-1]:.3f} s) "
+                                           f"within {config.max_trim_s:g} s",
+                                  actual=f"{short.time_s[0]:.3f}-{short.time_s[-1]:.3f} s, "
+                                         f"{len(short.time_s)} samples")
         if n_start or n_end:
             rec = dataclasses.replace(
                 rec, data=rec.data[keep].reset_index(drop=True),

@@ -211,7 +211,7 @@ def read_physilog(
             factors[col] = accepted[unit]
         else:
             notes.append(f"column '{name}' ({unit}) not read")
-    frame = _read_numeric(path, N_HEADER_LINES, usecols, dtypes)
+    frame = _read_numeric(path, N_HEADER_LINES, usecols, dtypes, width=len(names))
     frame = frame.rename(columns=rename)
     n_rows = len(frame)
     if config.check_total_points and n_rows != header["total_points"]:
@@ -252,9 +252,26 @@ def _channel_of(name: str) -> str | None:
     return None
 
 
+def _check_width(path: Path, skiprows: int, width: int) -> None:
+    """Refuse a data row with more (non-empty) fields than the header names: pandas would drop
+    them silently, and a shifted or merged row would pass as data."""
+    with open(path, encoding="utf-8", errors="replace") as fh:
+        for lineno, line in enumerate(fh, start=1):
+            if lineno <= skiprows or line.count(",") < width:
+                continue
+            fields = line.rstrip("\r\n").split(",")
+            if any(f.strip() for f in fields[width:]):
+                raise ValidationError("data row has more fields than the header names", path=path,
+                                      line=lineno, expected=f"{width} fields",
+                                      actual=f"{len(fields) - (not fields[-1].strip())} fields")
+
+
 def _read_numeric(path: Path, skiprows: int, usecols: list[int], dtypes: dict,
-                  nrows: int | None = None) -> pd.DataFrame:
-    """pandas C parser over the data rows; a non-numeric cell becomes a ValidationError with its line."""
+                  nrows: int | None = None, width: int | None = None) -> pd.DataFrame:
+    """pandas C parser over the data rows; a non-numeric cell becomes a ValidationError with its
+    line, and so does a row with more than ``width`` fields (the header's columns)."""
+    if width is not None and nrows is None:
+        _check_width(path, skiprows, width)
     try:
         # blank lines inside the data are rows with missing values (repaired, or refused, by
         # check_and_repair); not skipped, so that line numbers in messages stay right

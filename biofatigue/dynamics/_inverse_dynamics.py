@@ -20,6 +20,7 @@ from __future__ import annotations
 import logging
 import math
 import time
+from collections.abc import Iterable
 from dataclasses import asdict, dataclass
 from os import PathLike
 from pathlib import Path
@@ -135,18 +136,58 @@ def resolve_model(model: Any) -> Any:
                           expected="path or opensim.Model", actual=type(model).__name__)
 
 
+def angle_unit(header: bool | None, given: bool | None, path: Any) -> bool:
+    """Whether a motion's rotational coordinates are in degrees, decided explicitly.
+
+    OpenSim reads a file without ``inDegrees`` as radians, which silently turns a motion in
+    degrees into torques of thousands of N m. biofatigue therefore needs the header's
+    ``inDegrees=yes|no`` or the user's ``--in-degrees yes|no``; with both they must agree.
+
+    Parameters
+    ----------
+    header
+        The file's flag (None: the header does not say).
+    given
+        The caller's ``in_degrees`` (None: not given).
+    path
+        The file, for the message.
+
+    Returns
+    -------
+    bool
+        True for degrees.
+
+    Raises
+    ------
+    ValidationError
+        Neither says, or they disagree.
+    """
+    if header is None:
+        if given is None:
+            raise ValidationError("the motion's header does not say whether angles are in degrees",
+                                  path=path, column="inDegrees",
+                                  expected="inDegrees=yes|no in the header, or --in-degrees yes|no",
+                                  actual="absent")
+        return bool(given)
+    if given is not None and bool(given) != bool(header):
+        raise ValidationError("--in-degrees contradicts the motion's header", path=path,
+                              column="inDegrees", expected=f"inDegrees={'yes' if header else 'no'}",
+                              actual=f"--in-degrees {'yes' if given else 'no'}")
+    return bool(header)
+
+
 def _motion_frame(motion: Any, in_degrees: bool | None) -> tuple[pd.DataFrame, bool, str]:
     """(DataFrame with the file's values, whether rotational columns are in degrees, source)."""
     if isinstance(motion, (str, PathLike)):
         from biofatigue.io import read_table
 
         table = read_table(motion)
-        degrees = bool(table.in_degrees) if in_degrees is None else in_degrees
+        degrees = angle_unit(table.in_degrees, in_degrees, motion)
         return table.data, degrees, Path(motion).name  # name only: outputs independent of location
     if isinstance(motion, pd.DataFrame):
         return motion, bool(in_degrees), "DataFrame"
     if hasattr(motion, "data") and hasattr(motion, "in_degrees"):
-        degrees = bool(motion.in_degrees) if in_degrees is None else in_degrees
+        degrees = angle_unit(motion.in_degrees, in_degrees, "Table")
         return motion.data, degrees, "Table"
     raise ValidationError("motion must be a .mot/.sto path, a Table or a DataFrame",
                           expected="path, Table or DataFrame", actual=type(motion).__name__)
@@ -454,7 +495,8 @@ class InverseDynamics(BaseInverseDynamics):
     # -- the action ---------------------------------------------------------------------------
     @one_math_thread()
     def compute(self, motion: Any, *, in_degrees: bool | None = None,
-                accelerations: pd.DataFrame | None = None) -> "InverseDynamics":
+                accelerations: pd.DataFrame | None = None,
+                required_coordinates: Iterable[str] | None = None) -> "InverseDynamics":
         """Compute generalized forces for every frame of ``motion``.
 
         Parameters
@@ -465,13 +507,21 @@ class InverseDynamics(BaseInverseDynamics):
             :class:`biofatigue.io.Table`, or a time-indexed DataFrame (radians unless
             ``in_degrees=True``). Column names are coordinate names or full coordinate paths.
         in_degrees
-            Overrides the file's flag.
+            Whether the motion's angles are in degrees. Needed for a file or Table whose header
+            has no ``inDegrees`` flag (:func:`angle_unit`; there is no silent default); must agree
+            with the flag where there is one. For a DataFrame, None means radians.
         accelerations
             Measured second derivatives (rad/s^2, m/s^2) that replace the motion's for some
             coordinates: a DataFrame with coordinate-name columns and one row per motion frame.
             Used for the pelvis translations, which IMU IK cannot observe but the sacrum
             accelerometer measures (:func:`body_origin_acceleration`). They are low-pass filtered
             like the coordinates.
+        required_coordinates
+            Refuse a motion that lacks one of these coordinates where the model leaves it free
+            (not locked by default, not following a coupler): its torques would be those of a
+            default pose, not of the motion. ``biofatigue id`` passes the gait coordinates
+            (:data:`biofatigue.consts.DEFAULT_MOTION_COORDINATES`: pelvis, legs, lumbar); other
+            absent coordinates (e.g. arms) keep their default value, as the header says.
 
         Returns
         -------
@@ -521,6 +571,18 @@ class InverseDynamics(BaseInverseDynamics):
         q = np.empty((n, len(names)))
         couplers = _coupler_functions(model)
         missing = [nm for nm in names if nm not in by_name]
+        if required_coordinates is not None:
+            wanted = set(required_coordinates)
+            free = [nm for nm in missing if nm in wanted
+                    and not coords.get(names.index(nm)).getDefaultLocked()
+                    and not (nm in couplers and couplers[nm][0] in by_name)]
+            if free:
+                raise ValidationError(
+                    "the motion lacks gait coordinates the model leaves free (their torques "
+                    "would be those of the default pose)", path=source, column=free[0],
+                    expected="a column for each pelvis, leg and lumbar coordinate the model does "
+                             "not lock or couple",
+                    actual=f"{len(free)} missing: {', '.join(free[:5])}{', ...' if len(free) > 5 else ''}")
         for j, nm in enumerate(present):
             q[:, names.index(nm)] = values[:, j]
         for nm in missing:
@@ -586,6 +648,7 @@ class InverseDynamics(BaseInverseDynamics):
         self.speeds_ = pd.DataFrame(qd, index=index, columns=names)
         self.accelerations_ = pd.DataFrame(qdd, index=index, columns=names)
         self.missing_coordinates_ = missing
+        self.in_degrees_ = bool(degrees)
         self.interpolated_frames_ = [int(i) for i in filled]
         self.external_loads_ = ext_info
         self.timings_s_ = timings

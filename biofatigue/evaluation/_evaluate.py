@@ -139,7 +139,13 @@ def truth_root_of(run_dir: Path) -> Path:
 # the chain on one source subject, cached
 
 class _Subject:
-    """One source subject A: its control trial, the held-out stances, cached chain parts."""
+    """One source subject A: its control trial, the held-out stances, the chain's parts.
+
+    The chain is run in batches: :meth:`prepare` integrates the 3CC-lambda of every (profile,
+    seed, FI) asked for in one vectorised system per FI, :meth:`run` passes every job's T'
+    through the surrogate FD in one call. Each job is exactly the chain of
+    :meth:`FatigueFusion.stance_chain` on A's walk, taken at the held-out stances.
+    """
 
     def __init__(self, ff: FatigueFusion, run_dir: Path, subject: str, visit: str, held_ic: set[int]) -> None:
         self.ff, self.name = ff, subject
@@ -151,30 +157,41 @@ class _Subject:
         self.sub = _subset(self.batch, self.rows)
         self.t_nf = ff.inverse_dynamics(self.batch, self.src)
         self._t_f: dict[tuple[str, int], np.ndarray] = {}
-        self._t_fp: dict[tuple[str, int, float], np.ndarray] = {}
+        self._rc: dict[tuple[str, int, float], np.ndarray] = {}
         self._own: dict[bool, np.ndarray] = {}
 
     @property
     def source_q(self) -> np.ndarray:
         return self.sub.q
 
-    def t_f(self, label: str, seed: int) -> np.ndarray:
+    def t_f(self, label: str | None, seed: int) -> np.ndarray:
+        """T_f of the whole walk (label None: A's own T_nf, the Fatigue-PINN baseline)."""
+        if label is None:
+            return self.t_nf
         key = (label, seed)
         if key not in self._t_f:
             cfg = SynthesisConfig(profiles=((label, 1.0),), seed=seed)
             self._t_f[key] = self.ff.fatigue_features(self.t_nf, cfg)[0]
         return self._t_f[key]
 
-    def t_fp(self, label: str | None, seed: int, fi: float) -> np.ndarray:
-        """T_f+ on the held-out stances (label None: A's own T_nf, the Fatigue-PINN baseline)."""
-        key = (label or "", seed, fi)
-        if key not in self._t_fp:
-            t = self.t_nf if label is None else self.t_f(label, seed)
-            if fi > 0:
-                cfg = SynthesisConfig(profiles=((label or "source", 1.0),), intensity=fi, seed=seed)
-                t = self.ff.intensity([t], self.batch, self.src, cfg)[0][0]
-            self._t_fp[key] = t[self.rows]
-        return self._t_fp[key]
+    def prepare(self, jobs: list[tuple[str | None, int, float]]) -> None:
+        """Integrate the 3CC-lambda for every (label, seed, FI > 0) not done yet, per FI at once."""
+        cfg = SynthesisConfig(profiles=(("source", 1.0),))
+        todo = sorted({j for j in jobs if j[2] > 0 and j not in self._rc}, key=lambda j: (j[2], j[0] or "", j[1]))
+        for fi in sorted({j[2] for j in todo}):
+            keys = [j for j in todo if j[2] == fi]
+            curves = self.ff.capacity_curves([self.t_f(lab, seed) for lab, seed, _ in keys], self.batch,
+                                             self.src, fi, cfg)
+            for key, (rc, _) in zip(keys, curves):
+                self._rc[key] = rc[self.rows]
+
+    def torques(self, label: str | None, seed: int, fi: float) -> np.ndarray:
+        """T_f+ on the held-out stances: T_f, times RC_d where FI > 0."""
+        t = self.t_f(label, seed)[self.rows]
+        if fi > 0:
+            self.prepare([(label, seed, fi)])
+            t = t * self._rc[(label, seed, fi)]
+        return t
 
     def own(self, use_ae: bool) -> np.ndarray:
         """FD(T'_nf) on the held-out stances (the residual mode's reference)."""
@@ -183,12 +200,23 @@ class _Subject:
             self._own[use_ae] = self.ff.forward_dynamics(t, self.sub, self.src)
         return self._own[use_ae]
 
-    def synthesize(self, label: str | None, seed: int, fi: float, use_ae: bool, tempo_ratio: float
-                   ) -> dict[str, np.ndarray]:
-        """Held-out stances (n, G, 18) in both modes."""
-        t = self.ff.fuse([self.t_fp(label, seed, fi)], np.ones(1), use_ae)
-        q_f = self.ff.forward_dynamics(t, self.sub, self.src, self.sub.duration_s * tempo_ratio)
-        return {"paper": q_f, "residual": self.sub.q + q_f - self.own(use_ae)}
+    def run(self, jobs: list[tuple[str | None, int, float, bool, float]]) -> list[dict[str, np.ndarray]]:
+        """Held-out stances (n, G, 18) in both modes for each (label, seed, FI, AE, tempo ratio)."""
+        self.prepare([(lab, seed, fi) for lab, seed, fi, _, _ in jobs])
+        n = len(self.rows)
+        t = np.concatenate([self.torques(lab, seed, fi) for lab, seed, fi, _, _ in jobs])
+        with_ae = np.repeat(np.array([ae for _, _, _, ae, _ in jobs]), n)
+        if with_ae.any():  # the FusionAE (one input: its reconstruction) on every job that has it
+            t[with_ae] = self.ff.fuse([t[with_ae]], np.ones(1), True)
+        d = np.concatenate([self.sub.duration_s * ratio for *_, ratio in jobs])
+        big = StanceBatch(np.zeros((len(t), 1, 1)), np.zeros((len(t), 1, 1)), ["right"] * len(t),
+                          [(0, 1)] * len(t), np.zeros(len(t)), d)
+        q_f = self.ff.forward_dynamics(t, big, self.src, d)
+        out = []
+        for k, (_, _, _, ae, _) in enumerate(jobs):
+            q = q_f[k * n:(k + 1) * n]
+            out.append({"paper": q, "residual": self.sub.q + q - self.own(ae)})
+        return out
 
 
 def _subset(batch: StanceBatch, rows: np.ndarray) -> StanceBatch:
@@ -236,7 +264,7 @@ def evaluate(run_dir: str | Path, truth_root: str | Path | None = None, out_dir:
     if data_cfg.foot != "right":
         raise ValidationError("the evaluation takes the CVAE's right-foot stances", path=run_dir / "models" / "cvae",
                               column="data.foot", expected="right", actual=data_cfg.foot)
-    stances = load_run(run_dir, data_cfg, accelerations=False)
+    stances = load_run(run_dir, data_cfg, accelerations=False, torques=False)
     idx = stances.index
     held = evaluation_stances(stances, data_cfg, int(cvae.config["seed"]))
     if not data_cfg.evaluation_holdout:
@@ -305,27 +333,46 @@ def evaluate(run_dir: str | Path, truth_root: str | Path | None = None, out_dir:
                                "true_target": true_target.astype(np.float32),
                                "true_control_a": true_c[a].astype(np.float32)}
 
-    for a, b in progress(pairs, desc="Table I pairs", unit="pair"):
+    for a in progress(subjects, desc="Table I", unit="source subject"):
         sa = sources[a]
-        for num, fsf, ftf, fi in EXPERIMENTS:
-            label = a if fsf == "A" else b
-            ratio = (med_f[a] if ftf == "A" else med_f[b]) / med_c[a]
-            synth = {s: sa.synthesize(label, s, fi, True, ratio) for s in cfg.seeds}
+        jobs, keys = [], []
+        for b in subjects:
+            if b == a:
+                continue
+            for num, fsf, ftf, fi in EXPERIMENTS:
+                label = a if fsf == "A" else b
+                ratio = (med_f[a] if ftf == "A" else med_f[b]) / med_c[a]
+                for seed in cfg.seeds:
+                    jobs.append((label, seed, fi, True, ratio))
+                    keys.append((b, num, fsf, ftf, fi, label, seed))
+        jobs.append((None, 0, cfg.pinn_fi, False, 1.0))
+        results = sa.run(jobs)
+        pinn = results.pop()
+        by_row: dict[tuple[str, str], dict[int, dict[str, np.ndarray]]] = {}
+        meta: dict[tuple[str, str], tuple] = {}
+        for (b, num, fsf, ftf, fi, label, seed), res in zip(keys, results):
+            by_row.setdefault((b, num), {})[seed] = res
+            meta[(b, num)] = (fsf, ftf, fi, label)
+        for b in subjects:
+            if b == a:
+                continue
+            for num, *_ in EXPERIMENTS:
+                fsf, ftf, fi, label = meta[(b, num)]
+                for mode in ("paper", "residual"):
+                    score(f"{num}_{mode}", a, b, label, {s: v[mode] for s, v in by_row[(b, num)].items()},
+                          kind="FatigueFusion", experiment=num, fsf=fsf, ftf=ftf, fi=fi, mode=mode)
+            score("baseline_identity", a, b, b, {0: sa.source_q}, kind="baseline", experiment="identity",
+                  fsf="-", ftf="-", fi=0.0, mode="-")
             for mode in ("paper", "residual"):
-                score(f"{num}_{mode}", a, b, label, {s: v[mode] for s, v in synth.items()},
-                      kind="FatigueFusion", experiment=num, fsf=fsf, ftf=ftf, fi=fi, mode=mode)
-        score("baseline_identity", a, b, b, {0: sa.source_q}, kind="baseline", experiment="identity",
-              fsf="-", ftf="-", fi=0.0, mode="-")
-        pinn = sa.synthesize(None, 0, cfg.pinn_fi, False, 1.0)
-        for mode in ("paper", "residual"):
-            score(f"baseline_fatigue_pinn_{mode}", a, b, b, {0: pinn[mode]}, kind="baseline",
-                  experiment="Fatigue-PINN (3CC on A's torques, FD)", fsf="-", ftf="-", fi=cfg.pinn_fi, mode=mode)
-        mean_b = stances.q[fat & (sub_of == b)]
-        score("baseline_subject_mean_B", a, b, b, {0: mean_b}, kind="baseline",
-              experiment="B's mean fatigued stance", fsf="B", ftf="-", fi=0.0, mode="-")
-        offset = (stances.q[fat & (sub_of == b)].mean(axis=0) - stances.q[ctl & (sub_of == b)].mean(axis=0))
-        score("baseline_offset_transfer", a, b, b, {0: sa.source_q + offset[None]}, kind="baseline",
-              experiment="A + B's mean fatigued-minus-control stance", fsf="B", ftf="-", fi=0.0, mode="-")
+                score(f"baseline_fatigue_pinn_{mode}", a, b, b, {0: pinn[mode]}, kind="baseline",
+                      experiment="Fatigue-PINN (3CC on A's torques, FD)", fsf="-", ftf="-", fi=cfg.pinn_fi,
+                      mode=mode)
+            mean_b = stances.q[fat & (sub_of == b)]
+            score("baseline_subject_mean_B", a, b, b, {0: mean_b}, kind="baseline",
+                  experiment="B's mean fatigued stance", fsf="B", ftf="-", fi=0.0, mode="-")
+            offset = (stances.q[fat & (sub_of == b)].mean(axis=0) - stances.q[ctl & (sub_of == b)].mean(axis=0))
+            score("baseline_offset_transfer", a, b, b, {0: sa.source_q + offset[None]}, kind="baseline",
+                  experiment="A + B's mean fatigued-minus-control stance", fsf="B", ftf="-", fi=0.0, mode="-")
 
     per_pair = pd.DataFrame(rows)
     table1 = _table_one(per_pair)
@@ -336,7 +383,11 @@ def evaluate(run_dir: str | Path, truth_root: str | Path | None = None, out_dir:
     labels = pd.factorize(idx["subject"].astype(str) + "/" + idx["condition"].astype(str))[0]
     q_pct = to_percent(stances.q[..., _ANGLES])
     feats.fit(q_pct[real_mask], dur[real_mask], labels[real_mask])
-    real_f = feats.features(q_pct[fat], dur[fat])
+    # features in units of the real fatigued stances' spread per dimension (FID then reads as
+    # squared standard deviations)
+    real_raw = feats.features(q_pct[fat], dur[fat])
+    f_scale = np.where(real_raw.std(axis=0) > 1e-9, real_raw.std(axis=0), 1.0)
+    real_f = real_raw / f_scale
     table2_rows = []
     perm = np.random.default_rng(1).permutation(len(real_f))
     half = len(real_f) // 2
@@ -345,20 +396,22 @@ def evaluate(run_dir: str | Path, truth_root: str | Path | None = None, out_dir:
                         "diversity": diversity(real_f, seed=0), "n_generated": len(real_f)})
     gen: dict[tuple[str, str], list[np.ndarray]] = {}
     gen_d: dict[tuple[str, str], list[np.ndarray]] = {}
-    for a in progress(subjects, desc="Table II", unit="subject"):
+    for a in progress(subjects, desc="Table II", unit="source subject"):
         sa = sources[a]
+        jobs, keys = [], []
         for b in subjects:
             for num, ae, cc, tempo in ABLATIONS:
                 ratio = med_f[b] / med_c[a] if tempo else 1.0
-                fi = ABLATION_FI if cc else 0.0
                 for s in cfg.seeds:
-                    out_q = sa.synthesize(b, s, fi, ae, ratio)
-                    for mode, q in out_q.items():
-                        gen.setdefault((num, mode), []).append(to_percent(q[..., _ANGLES]))
-                        gen_d.setdefault((num, mode), []).append(sa.sub.duration_s * ratio)
+                    jobs.append((b, s, ABLATION_FI if cc else 0.0, ae, ratio))
+                    keys.append((num, ratio))
+        for (num, ratio), out_q in zip(keys, sa.run(jobs)):
+            for mode, q in out_q.items():
+                gen.setdefault((num, mode), []).append(to_percent(q[..., _ANGLES]))
+                gen_d.setdefault((num, mode), []).append(sa.sub.duration_s * ratio)
     for num, ae, cc, tempo in ABLATIONS:
         for mode in ("paper", "residual"):
-            f = feats.features(np.concatenate(gen[(num, mode)]), np.concatenate(gen_d[(num, mode)]))
+            f = feats.features(np.concatenate(gen[(num, mode)]), np.concatenate(gen_d[(num, mode)])) / f_scale
             table2_rows.append({"version": num, "cvae": "x", "ae": "x" if ae else "-", "3cc": "x" if cc else "-",
                                 "tempo": "x" if tempo else "-", "mode": mode, "fid": fid(real_f, f),
                                 "diversity": diversity(f, seed=0), "n_generated": len(f)})

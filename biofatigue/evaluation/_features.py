@@ -33,8 +33,8 @@ class FeatureConfig:
 
     feature_dim: int = 32
     hidden: int = 48
-    epochs: int = 40
-    batch_size: int = 32
+    epochs: int = 30
+    batch_size: int = 64
     learning_rate: float = 2e-3
     seed: int = 0
 

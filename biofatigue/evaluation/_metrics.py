@@ -60,9 +60,11 @@ def fid(real: np.ndarray, generated: np.ndarray) -> float:
         raise ValidationError("FID needs at least two feature vectors per set", expected=">= 2",
                               actual=(len(real), len(generated)))
     mu_r, mu_g = real.mean(axis=0), generated.mean(axis=0)
-    s_r, s_g = np.cov(real, rowvar=False), np.cov(generated, rowvar=False)
-    covmean, _ = linalg.sqrtm(s_r @ s_g, disp=False)
-    covmean = np.real(covmean)
+    # a small ridge keeps the square root defined where a feature is constant in one set
+    eps = 1e-6 * np.eye(real.shape[1])
+    s_r, s_g = np.cov(real, rowvar=False) + eps, np.cov(generated, rowvar=False) + eps
+    covmean = linalg.sqrtm(s_r @ s_g)
+    covmean = np.real(covmean[0] if isinstance(covmean, tuple) else covmean)
     return float(np.sum((mu_r - mu_g) ** 2) + np.trace(s_r + s_g - 2.0 * covmean))
 
 

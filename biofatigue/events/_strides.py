@@ -161,7 +161,9 @@ def read_strides_csv(path: str | os.PathLike) -> pd.DataFrame:
     ValidationError
         A column of ``STRIDE_COLUMNS`` (other than ``stride_index``) is missing.
     """
-    table = pd.read_csv(path)
+    from biofatigue.io._csv import read_csv_strict
+
+    table = read_csv_strict(path, what="stride table")
     need = [c for c in STRIDE_COLUMNS if c not in ("stride_index",)]
     missing = [c for c in need if c not in table.columns]
     if missing:

@@ -376,34 +376,51 @@ class FatigueFusion:
     def intensity(self, t_f: list[np.ndarray], batch: StanceBatch, src: SourceMotion,
                   cfg: SynthesisConfig) -> tuple[list[np.ndarray], dict[str, Any]]:
         """3CC-lambda over the motion's time: RC_d(t) per joint applied to every T_f^n."""
-        from biofatigue.intensity import IntensityConfig, simulate
+        mix = sum(w * t for w, t in zip(cfg.weights, t_f))
+        (rc_s, info), = self.capacity_curves([mix], batch, src, float(cfg.intensity), cfg)
+        return [t * rc_s for t in t_f], info
+
+    def capacity_curves(self, loads: list[np.ndarray], batch: StanceBatch, src: SourceMotion, level: float,
+                        cfg: SynthesisConfig) -> list[tuple[np.ndarray, dict[str, Any]]]:
+        """RC_d of the 3CC-lambda for each (N, G, 15) stance torque set, on the stances' grid.
+
+        Each set is blended into the motion's real time (left stances un-mirrored), the 3CC is
+        integrated over the walk (all sets as one vectorised system), and RC_d is brought back
+        onto every stance's grid (mirrored with the stance). Returns ``(rc (N, G, 15), info)`` per set.
+        """
+        from biofatigue.intensity import IntensityConfig, OdeConfig, simulate_many
         from biofatigue.learn import mirror
 
         n_total = len(src.motion)
-        mix = sum(w * t for w, t in zip(cfg.weights, t_f))
-        real = [asm.at_stance_frames(mirror(t, T_COLUMNS) if m else t, b - a)
-                for t, m, (a, b) in zip(mix, batch.mirrored, batch.spans)]
-        values, _ = asm.blend(n_total, batch.spans, real, cfg.taper_frac)
-        values = asm.fill_gaps(values, src.sampling_rate_hz, fade_s=None)
-        # fatigue time constants are minutes: the 3CC is integrated on the torques sampled at
-        # ~intensity_rate_hz (every k-th frame) and RC_d interpolated back onto every frame
+        # fatigue time constants are minutes: the 3CC is integrated (fixed-step RK4, checked
+        # against LSODA) on the torques sampled at ~intensity_rate_hz (every k-th frame), and
+        # RC_d interpolated back onto every frame
         k = max(1, int(round(src.sampling_rate_hz / cfg.intensity_rate_hz)))
         rows = np.unique(np.append(np.arange(0, n_total, k), n_total - 1))
-        table = pd.DataFrame(values[rows], index=src.motion.index[rows], columns=list(T_COLUMNS))
-        res = simulate(table, float(cfg.intensity), config=IntensityConfig(mass_kg=float(src.mass_kg)))
-        rc = np.ones((n_total, len(T_COLUMNS)))
+        tables = []
+        for load in loads:
+            real = [asm.at_stance_frames(mirror(t, T_COLUMNS) if m else t, b - a)
+                    for t, m, (a, b) in zip(load, batch.mirrored, batch.spans)]
+            values, _ = asm.blend(n_total, batch.spans, real, cfg.taper_frac)
+            values = asm.fill_gaps(values, src.sampling_rate_hz, fade_s=None)
+            tables.append(pd.DataFrame(values[rows], index=src.motion.index[rows], columns=list(T_COLUMNS)))
+        results = simulate_many(tables, level,
+                                config=IntensityConfig(mass_kg=float(src.mass_kg), ode=OdeConfig(method="rk4")))
         t_all, t_rows = src.time_s, src.time_s[rows]
-        for c in res.rc_d.columns:
-            rc[:, T_COLUMNS.index(c)] = np.interp(t_all, t_rows, res.rc_d[c].to_numpy())
-        per_stance = []
-        for m, (a, b) in zip(batch.mirrored, batch.spans):
-            g = asm.to_stance_grid(rc[a:b], self.frames_per_stance)
-            per_stance.append(np.abs(mirror(g, T_COLUMNS)) if m else g)
-        rc_s = np.stack(per_stance)
-        info = {"fi": float(cfg.intensity), "floor_u": 1.0 - float(cfg.intensity),
-                "rc_d_min": {c: float(res.rc_d[c].min()) for c in res.rc_d.columns},
-                "target_load_clipped_share": res.clipped_fraction}
-        return [t * rc_s for t in t_f], info
+        out = []
+        for res in results:
+            rc = np.ones((n_total, len(T_COLUMNS)))
+            for c in res.rc_d.columns:
+                rc[:, T_COLUMNS.index(c)] = np.interp(t_all, t_rows, res.rc_d[c].to_numpy())
+            per_stance = []
+            for m, (a, b) in zip(batch.mirrored, batch.spans):
+                g = asm.to_stance_grid(rc[a:b], self.frames_per_stance)
+                per_stance.append(np.abs(mirror(g, T_COLUMNS)) if m else g)
+            info = {"fi": float(level), "floor_u": 1.0 - float(level),
+                    "rc_d_min": {c: float(res.rc_d[c].min()) for c in res.rc_d.columns},
+                    "target_load_clipped_share": res.clipped_fraction, "integrated_every_frames": k}
+            out.append((np.stack(per_stance), info))
+        return out
 
     def fuse(self, inputs: list[np.ndarray], weights: np.ndarray, use_ae: bool) -> np.ndarray:
         """FusionAE: decode(sum_n W_n encode(x_n)); ``weights`` (N,) static or (S, N) per stance.
@@ -591,8 +608,9 @@ class FatigueFusion:
 
         # tempo: re-time the motion on the reference foot's stances
         strides = {f: src.stances(f, valid_only=False) for f in FEET}
+        reference = src.motion  # what the largest steps are compared with: the source at the output's tempo
         if profile is not None:
-            motion, torques, strides = _retime(motion, torques, src, ref_foot, profile, strides)
+            motion, torques, strides, reference = _retime(motion, torques, src, ref_foot, profile, strides)
         # the model's ranges, widened to what the source itself reaches (a walk leaves the
         # translations' nominal range; a user's coordinate past its range stays theirs)
         ranges = {c: (min(lo, float(src.motion[c].min())), max(hi, float(src.motion[c].max())))
@@ -601,7 +619,7 @@ class FatigueFusion:
         post = self.post_process(motion, src, model, strides, cfg)
         stance_q = self.stance_output(batch, delta)
         rot_cols = [c for c in Q_COLUMNS if c not in consts.PELVIS_TRANSLATIONS]
-        src_step = asm.largest_step(src.motion, rot_cols)
+        src_step = asm.largest_step(reference, rot_cols)
         out_step = asm.largest_step(motion, rot_cols)
         ratios = {c: out_step[c] / src_step[c] for c in rot_cols if src_step[c] > 1e-6}
         worst = max(ratios, key=ratios.get) if ratios else None
@@ -622,7 +640,8 @@ class FatigueFusion:
             "frames_without_stance": int(np.sum(weight == 0)),
             "clamped_to_model_range": clamped,
             "largest_step_ratio": {"max": ratios[worst] if worst else None, "coordinate": worst,
-                                   "goal": "<= 1.5 (largest frame-to-frame change vs the source's)"},
+                                   "goal": "<= 1.5 (largest frame-to-frame change vs the source's, "
+                                           "re-timed like the output where the tempo changed)"},
             **post,
             "intensity": chain["intensity"],
             "notes": list(src.notes),
@@ -680,7 +699,7 @@ def _retime(motion: pd.DataFrame, torques: pd.DataFrame, src: SourceMotion, ref_
 
     stances = src.stances(ref_foot)
     frame_col = "__frame__"
-    data = pd.concat([motion, torques.add_prefix("__t__")], axis=1)
+    data = pd.concat([motion, torques.add_prefix("__t__"), src.motion.add_prefix("__src__")], axis=1)
     data[frame_col] = np.arange(len(motion), dtype=np.float64)
     enc, tmap = tempo.encode(data, stances, method="cubic")
     target = profile.tempo_map(tmap)
@@ -711,7 +730,10 @@ def _retime(motion: pd.DataFrame, torques: pd.DataFrame, src: SourceMotion, ref_
     t = out[[f"__t__{c}" for c in torques.columns]]
     t.columns = list(torques.columns)
     t.index = index
-    return m, t, new_strides
+    ref = out[[f"__src__{c}" for c in src.motion.columns]]
+    ref.columns = list(src.motion.columns)
+    ref.index = index
+    return m, t, new_strides, ref
 
 
 def write_outputs(result: SynthesisResult, out: Path, src: SourceMotion, model: Any,

@@ -153,7 +153,12 @@ def detect_strides(model: Any, motion: pd.DataFrame, path: Path) -> dict[str, pd
     rad = motion.copy()
     rot = [c for c in rad.columns if c not in consts.NOT_CONVERTED_TO_DEGREES]
     rad[rot] = np.deg2rad(rad[rot].to_numpy())
-    table = detect_strides_from_motion(model, rad, path=str(path))
+    try:
+        table = detect_strides_from_motion(model, rad, path=str(path))
+    except ValidationError as exc:
+        raise ValidationError(f"no stance detected in the motion (kinematic detector on the model's heel and "
+                              f"toe points: {exc.reason})", path=path, column="strides",
+                              expected="walking with complete [IC, FO) stances of both feet") from None
     return {foot: table[table["foot"] == foot].reset_index(drop=True) for foot in FEET}
 
 

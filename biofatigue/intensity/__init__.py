@@ -7,7 +7,8 @@ residual-capacity scaling of torques.
 - :data:`JOINT_GROUPS`, :data:`COORDINATE_STRENGTH`: the one table of F, R, r and MVTs, sourced.
 """
 
-from ._capacity import IntensityConfig, IntensityResult, apply, joint_columns, rc_d, rc_hat, simulate
+from ._capacity import (IntensityConfig, IntensityResult, apply, joint_columns, rc_d, rc_hat, simulate,
+                        simulate_many)
 from ._ode import (OdeConfig, ThreeCCParameters, ThreeCCResult, analytic_endurance_time_s,
                    endurance_time_s, simulate_3cc)
 from ._params import COORDINATE_STRENGTH, EVIDENCE_LEVELS, JOINT_GROUPS, LD, LR, \
@@ -20,5 +21,5 @@ __all__ = [
     "JOINT_GROUPS", "JointGroupParameters", "LD", "LR", "OdeConfig", "PinnConfig",
     "ThreeCCParameters", "ThreeCCPinn", "ThreeCCResult", "analytic_endurance_time_s", "apply",
     "endurance_time_s", "joint_columns", "joint_group_of", "rc_d", "rc_hat", "simulate",
-    "simulate_3cc", "train_pinn",
+    "simulate_3cc", "simulate_many", "train_pinn",
 ]

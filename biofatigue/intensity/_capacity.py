@@ -40,8 +40,18 @@ from biofatigue.errors import ValidationError
 from ._ode import ODE_DEFAULTS, OdeConfig, ThreeCCParameters, simulate_3cc
 from ._params import COORDINATE_STRENGTH, JOINT_GROUPS, LD, LR
 
-__all__ = ["IntensityConfig", "IntensityResult", "rc_hat", "rc_d", "simulate", "apply",
+__all__ = ["IntensityConfig", "IntensityResult", "rc_hat", "rc_d", "simulate", "simulate_many", "apply",
            "joint_columns"]
+
+
+#: Body masses accepted (kg): as the model scaling's range (``biofatigue id``, ``model build``).
+MASS_RANGE_KG = (10.0, 300.0)
+#: Largest torque magnitude accepted (N m): far above any human joint torque (a few hundred N m);
+#: a larger value is a unit or file error, not a motion.
+MAX_TORQUE_NM = 1e5
+#: Largest time scale accepted (fatigue seconds per motion second): the motion is repeated
+#: ceil(time_scale) times.
+MAX_TIME_SCALE = 1000.0
 
 
 @dataclass(frozen=True)
@@ -78,9 +88,10 @@ class IntensityConfig:
     ode: OdeConfig = ODE_DEFAULTS
 
     def __post_init__(self) -> None:
-        if not self.mass_kg > 0:
-            raise ValidationError("body mass must be positive", column="mass_kg",
-                                  expected="> 0 kg", actual=self.mass_kg)
+        if not MASS_RANGE_KG[0] <= self.mass_kg <= MASS_RANGE_KG[1]:
+            raise ValidationError("implausible body mass", column="mass_kg",
+                                  expected=f"{MASS_RANGE_KG[0]:g}-{MASS_RANGE_KG[1]:g} kg",
+                                  actual=self.mass_kg)
         for name, lam in {**self.lambdas, "default_lambda": self.default_lambda}.items():
             _check_unit(lam, f"lambda ({name})")
         if not self.sharpness_k > 0:
@@ -89,9 +100,9 @@ class IntensityConfig:
         if self.normalize not in ("global", "joint"):
             raise ValidationError("unknown normalisation", expected="'global' or 'joint'",
                                   actual=self.normalize)
-        if not self.time_scale > 0:
-            raise ValidationError("time_scale must be positive", expected="> 0",
-                                  actual=self.time_scale)
+        if not 0 < self.time_scale <= MAX_TIME_SCALE:
+            raise ValidationError("time_scale out of range", column="time_scale",
+                                  expected=f"> 0 and <= {MAX_TIME_SCALE:g}", actual=self.time_scale)
         for coord, pair in self.mvt_nm_kg.items():
             if coord not in COORDINATE_STRENGTH:
                 raise ValidationError("MVT override for an unknown joint coordinate", column=coord,
@@ -251,7 +262,11 @@ def simulate(torques: pd.DataFrame, level: float = 0.2, *,
     -------
     IntensityResult
     """
-    _check_unit(level, "fatigue level")
+    return simulate_many([torques], level, config=config, solver=solver, pinn=pinn, paths=[path])[0]
+
+
+def _loads(torques: pd.DataFrame, config: IntensityConfig, path: str | None) -> dict[str, Any]:
+    """Joint columns, torques, target loads, lambdas and 3CC parameters of one torque table."""
     if not isinstance(torques, pd.DataFrame):
         raise ValidationError("torques must be a DataFrame (index time in s)", path=path,
                               expected="pandas.DataFrame", actual=type(torques).__name__)
@@ -265,8 +280,13 @@ def simulate(torques: pd.DataFrame, level: float = 0.2, *,
     tau = torques[cols].to_numpy(dtype=float)
     if not np.all(np.isfinite(tau)):
         r, c = np.argwhere(~np.isfinite(tau))[0]
-        raise ValidationError("torque is NaN/inf", path=path, line=int(r), column=cols[c],
-                              expected="finite N m", actual=tau[r, c])
+        raise ValidationError("torque is NaN/inf", path=path, column=cols[c],
+                              expected="finite N m", actual=f"{tau[r, c]} in data row {int(r) + 1}")
+    if np.abs(tau).max(initial=0.0) > MAX_TORQUE_NM:
+        r, c = np.argwhere(np.abs(tau) > MAX_TORQUE_NM)[0]
+        raise ValidationError("implausibly large torque", path=path, column=cols[c],
+                              expected=f"|torque| <= {MAX_TORQUE_NM:g} N m",
+                              actual=f"{tau[r, c]:g} in data row {int(r) + 1}")
     pos = np.empty(len(cols))
     neg = np.empty(len(cols))
     for i, c in enumerate(cols):
@@ -280,18 +300,53 @@ def simulate(torques: pd.DataFrame, level: float = 0.2, *,
     mvt = np.where(tau >= 0, pos, neg) * config.mass_kg
     tl_raw = np.abs(tau) / mvt
     clipped = {c: float(np.mean(tl_raw[:, i] > 1.0)) for i, c in enumerate(cols)}
-    tl = np.clip(tl_raw, 0.0, 1.0)
     groups = {c: COORDINATE_STRENGTH[joints[c]].group for c in cols}
     lam = np.array([config.lambdas.get(c, config.lambdas.get(joints[c],
                     config.lambdas.get(groups[c], config.default_lambda))) for c in cols])
     for c, v in zip(cols, lam):
         _check_unit(v, f"lambda ({c})")
+    return {"t": t, "cols": cols, "tau": tau, "tl": np.clip(tl_raw, 0.0, 1.0), "clipped": clipped,
+            "groups": groups, "lam": lam, "mvt_used": mvt_used,
+            "f": np.array([JOINT_GROUPS[groups[c]].fatigue_f for c in cols]),
+            "r": np.array([JOINT_GROUPS[groups[c]].recovery_r for c in cols]),
+            "rr": np.array([JOINT_GROUPS[groups[c]].rest_r for c in cols])}
 
+
+def simulate_many(tables: list[pd.DataFrame], level: float = 0.2, *,
+                  config: IntensityConfig = IntensityConfig(), solver: str = "ode", pinn=None,
+                  paths: list[str | None] | None = None) -> list[IntensityResult]:
+    """:func:`simulate` for several torque tables on one time axis, integrated as one system.
+
+    The 3CC of every joint of every table is one vectorised ODE system (the joints are
+    independent), so N tables cost about one integration; each table's RC_d is normalised on
+    its own, exactly as :func:`simulate` does it.
+
+    Parameters
+    ----------
+    tables
+        Torque tables with the same time index.
+    level, config, solver, pinn
+        As :func:`simulate`.
+    paths
+        File names for messages, one per table.
+
+    Returns
+    -------
+    list of IntensityResult
+        One per table, equal to ``simulate(table, ...)``.
+    """
+    _check_unit(level, "fatigue level")
+    paths = paths or [None] * len(tables)
+    loads = [_loads(tb, config, p) for tb, p in zip(tables, paths)]
+    t = loads[0]["t"]
+    for ld, p in zip(loads[1:], paths[1:]):
+        if ld["t"].shape != t.shape or not np.allclose(ld["t"], t):
+            raise ValidationError("torque tables of one batch need one time axis", path=p, column="time",
+                                  expected=f"{len(t)} samples as the first table", actual=len(ld["t"]))
+    sizes = [len(ld["cols"]) for ld in loads]
+    tl = np.hstack([ld["tl"] for ld in loads])
     if solver == "ode":
-        f = np.array([JOINT_GROUPS[groups[c]].fatigue_f for c in cols])
-        r = np.array([JOINT_GROUPS[groups[c]].recovery_r for c in cols])
-        rr = np.array([JOINT_GROUPS[groups[c]].rest_r for c in cols])
-        params = ThreeCCParameters(f, r, rr, LD, LR)
+        params = ThreeCCParameters(*(np.concatenate([ld[k] for ld in loads]) for k in ("f", "r", "rr")), LD, LR)
         if config.time_scale == 1.0:
             res = simulate_3cc(t, tl, params, config=config.ode)
             ma, mr, mf = res.ma, res.mr, res.mf
@@ -302,7 +357,7 @@ def simulate(torques: pd.DataFrame, level: float = 0.2, *,
             t_rep = np.concatenate([t + k * period for k in range(n_rep)])
             res = simulate_3cc(t_rep, np.tile(tl, (n_rep, 1)), params, config=config.ode)
             ts = t * config.time_scale
-            ma, mr, mf = (np.column_stack([np.interp(ts, t_rep, a[:, j]) for j in range(len(cols))])
+            ma, mr, mf = (np.column_stack([np.interp(ts, t_rep, a[:, j]) for j in range(tl.shape[1])])
                           for a in (res.ma, res.mr, res.mf))
     elif solver == "pinn":
         if pinn is None:
@@ -310,22 +365,29 @@ def simulate(torques: pd.DataFrame, level: float = 0.2, *,
                                   actual=None)
         ts = t * config.time_scale
         ma, mr, mf = (np.empty_like(tl) for _ in range(3))
-        for j in range(len(cols)):
+        for j in range(tl.shape[1]):
             ma[:, j], mr[:, j], mf[:, j] = pinn.predict(ts, float(tl[:, j].mean()))
     else:
         raise ValidationError("unknown solver", expected="'ode' or 'pinn'", actual=solver)
 
-    curve = rc_d(rc_hat(mf, lam), 1.0 - level, k=config.sharpness_k, normalize=config.normalize)
-    fatigued = torques.copy()
-    fatigued[cols] = tau * curve
-    idx = torques.index
+    out, start = [], 0
+    for tb, ld, n in zip(tables, loads, sizes):
+        part = slice(start, start + n)
+        start += n
+        cols, idx = ld["cols"], tb.index
+        curve = rc_d(rc_hat(mf[:, part], ld["lam"]), 1.0 - level, k=config.sharpness_k,
+                     normalize=config.normalize)
+        fatigued = tb.copy()
+        fatigued[cols] = ld["tau"] * curve
 
-    def frame(a):
-        return pd.DataFrame(a, index=idx, columns=cols)
+        def frame(a, cols=cols, idx=idx):
+            return pd.DataFrame(a, index=idx, columns=cols)
 
-    return IntensityResult(fatigued, frame(curve), frame(ma), frame(mr), frame(mf), frame(tl),
-                           groups, [str(c) for c in torques.columns if c not in joints],
-                           float(level), clipped, config, mvt_used)
+        out.append(IntensityResult(fatigued, frame(curve), frame(ma[:, part]), frame(mr[:, part]),
+                                   frame(mf[:, part]), frame(ld["tl"]), ld["groups"],
+                                   [str(c) for c in tb.columns if c not in ld["cols"]], float(level),
+                                   ld["clipped"], config, ld["mvt_used"]))
+    return out
 
 
 def apply(torques: pd.DataFrame, level: float = 0.2, **kwargs) -> pd.DataFrame:

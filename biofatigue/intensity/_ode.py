@@ -30,13 +30,18 @@ __all__ = ["ThreeCCParameters", "ThreeCCResult", "simulate_3cc", "endurance_time
 class OdeConfig:
     """Integrator settings (defaults in one place)."""
 
-    method: str = "LSODA"  # stiff: LD = 10/s against F, R ~ 0.001-0.01/s
+    #: "LSODA" (stiff: LD = 10/s against F, R ~ 0.001-0.01/s; the reference) or "rk4": classical
+    #: Runge-Kutta with fixed steps of one sample / ``rk4_substeps``, the load linear between
+    #: samples (vectorised, ~100x faster; agrees with LSODA within 1e-4 in MF, tested)
+    method: str = "LSODA"
     rtol: float = 1e-6
     atol: float = 1e-9
     #: the load is linear between samples; steps never exceed one sample so none is skipped
     max_step_samples: float = 1.0
     #: TL at or below this counts as rest (3CC-r)
     rest_threshold: float = 1e-6
+    #: "rk4": steps per sample interval at least this, and at least so many that LD * h <= 0.5
+    rk4_substeps: int = 1
 
 
 ODE_DEFAULTS = OdeConfig()
@@ -152,6 +157,13 @@ def simulate_3cc(time_s: Sequence[float], target_load, params: ThreeCCParameters
         return np.concatenate([c - f * ma, -c + r_eff * mf, f * ma - r_eff * mf])
 
     y0 = np.concatenate([np.zeros(n_j), np.ones(n_j), np.zeros(n_j)])
+    if config.method == "rk4":
+        y = _rk4(t, tl, y0, f, r, rr, params, config)
+        out = [y[:, :n_j], y[:, n_j:2 * n_j], y[:, 2 * n_j:]]
+        if squeeze:
+            out = [a[:, 0] for a in out]
+            tl = tl[:, 0]
+        return ThreeCCResult(t, tl, *out)
     sol = solve_ivp(rhs, (t[0], t[-1]), y0, method=config.method, t_eval=t, rtol=config.rtol,
                     atol=config.atol, max_step=config.max_step_samples * dt)
     if not sol.success:
@@ -162,6 +174,38 @@ def simulate_3cc(time_s: Sequence[float], target_load, params: ThreeCCParameters
         out = [a[:, 0] for a in out]
         tl = tl[:, 0]
     return ThreeCCResult(t, tl, *out)
+
+
+def _rk4(t: np.ndarray, tl: np.ndarray, y0: np.ndarray, f: np.ndarray, r: np.ndarray, rr: np.ndarray,
+         params: ThreeCCParameters, config: OdeConfig) -> np.ndarray:
+    """Fixed-step classical Runge-Kutta of the 3CC on the sample grid (load linear in between)."""
+    n_j = tl.shape[1]
+    gain = max(float(np.max(params.ld)), float(np.max(params.lr)))
+
+    def rhs(y: np.ndarray, tli: np.ndarray) -> np.ndarray:
+        ma, mr, mf = y[:n_j], y[n_j:2 * n_j], y[2 * n_j:]
+        c = controller(ma, mr, tli, params.ld, params.lr)
+        r_eff = np.where(tli <= config.rest_threshold, rr * r, r)
+        return np.concatenate([c - f * ma, -c + r_eff * mf, f * ma - r_eff * mf])
+
+    out = np.empty((len(t), 3 * n_j))
+    out[0] = y = y0
+    for k in range(len(t) - 1):
+        dt = t[k + 1] - t[k]
+        n_sub = max(int(config.rk4_substeps), int(np.ceil(gain * dt / 0.5)))
+        h = dt / n_sub
+        for m in range(n_sub):
+            a = m / n_sub
+            l0 = tl[k] + a * (tl[k + 1] - tl[k])
+            lh = tl[k] + (a + 0.5 / n_sub) * (tl[k + 1] - tl[k])
+            l1 = tl[k] + (a + 1.0 / n_sub) * (tl[k + 1] - tl[k])
+            k1 = rhs(y, l0)
+            k2 = rhs(y + 0.5 * h * k1, lh)
+            k3 = rhs(y + 0.5 * h * k2, lh)
+            k4 = rhs(y + h * k3, l1)
+            y = y + (h / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)
+        out[k + 1] = y
+    return out
 
 
 def analytic_endurance_time_s(tl: float, fatigue_f: float, recovery_r: float) -> float:

@@ -7,6 +7,8 @@ Values read and written through OpenSim's tables and adapters, presented as pand
 from biofatigue.io._storage import (
     OrientationTable,
     Table,
+    check_finite,
+    data_line,
     read_orientations,
     read_table,
     to_degrees,
@@ -18,6 +20,8 @@ from biofatigue.io._storage import (
 __all__ = [
     "OrientationTable",
     "Table",
+    "check_finite",
+    "data_line",
     "read_orientations",
     "read_table",
     "to_degrees",

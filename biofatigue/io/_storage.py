@@ -207,6 +207,56 @@ def _find_non_numeric(path: Path, label_line: int, quaternion: bool) -> Validati
     return None
 
 
+#: |q| must be 1 within this (as :class:`biofatigue.datasets.RecordingConfig`'s
+#: ``quat_norm_tolerance`` for the Physilog reader).
+QUATERNION_NORM_TOLERANCE = 0.05
+
+
+def _check_quaternion_text(path: Path, label_line: int, labels: list[str]) -> None:
+    """Every data row of an orientation table: one ``w,x,y,z`` cell of four numbers per label.
+
+    Checked on the text, before OpenSim parses it (OpenSim's own message names neither line nor
+    column, and a text cell would surface later as a Python error)."""
+    n = len(labels)
+    with open(path, encoding="utf-8", errors="replace") as fh:
+        for lineno, line in enumerate(fh, start=1):
+            if lineno <= label_line:
+                continue
+            stripped = line.rstrip("\r\n")
+            if not stripped.strip():
+                continue
+            cells = stripped.split("\t")
+            while len(cells) > n and not cells[-1].strip():
+                cells.pop()
+            if len(cells) != n:
+                raise ValidationError("ragged row: wrong number of columns", path=path, line=lineno,
+                                      expected=f"{n - 1} quaternion cells after time",
+                                      actual=len(cells) - 1)
+            if not _NUMBER.match(cells[0].strip()):
+                raise ValidationError("non-numeric value", path=path, line=lineno, column=labels[0],
+                                      expected="a number", actual=repr(cells[0]))
+            for j, cell in enumerate(cells[1:], start=1):
+                parts = cell.split(",")
+                if len(parts) != 4 or not all(_NUMBER.match(x.strip()) for x in parts):
+                    raise ValidationError("not a quaternion cell", path=path, line=lineno,
+                                          column=labels[j], expected="w,x,y,z (four numbers)",
+                                          actual=repr(cell))
+
+
+def _check_quaternions(path: Path, label_line: int, labels: list[str], quats: np.ndarray) -> None:
+    """Finite, unit (within :data:`QUATERNION_NORM_TOLERANCE`) quaternions; else the first bad
+    cell's line and column."""
+    norm = np.linalg.norm(quats, axis=2) if quats.size else np.zeros(quats.shape[:2])
+    bad = ~np.isfinite(quats).all(axis=2) | ~(np.abs(norm - 1.0) <= QUATERNION_NORM_TOLERANCE)
+    if bad.any():
+        i, j = (int(v) for v in np.argwhere(bad)[0])
+        what = "NaN or inf in a quaternion" if not np.isfinite(quats[i, j]).all() else "not a unit quaternion"
+        raise ValidationError(what, path=path, line=label_line + 1 + i, column=labels[j],
+                              expected=f"finite w,x,y,z with |q| = 1 +- {QUATERNION_NORM_TOLERANCE}",
+                              actual=f"{','.join(repr(float(v)) for v in quats[i, j])} "
+                                     f"(|q| = {norm[i, j]:.6g})")
+
+
 def _exact_quaternion_cells(path: Path, label_line: int, n_rows: int, n_sensors: int) -> np.ndarray:
     if n_rows == 0:
         return np.zeros((0, 4 * n_sensors))
@@ -259,6 +309,8 @@ def _read_any(path: str | PathLike, quaternion: bool):
     if not quaternion and datatype not in ("double", ""):
         raise ValidationError("not a numeric table", path=path, expected="DataType=double",
                               actual=f"DataType={datatype} (use read_orientations for quaternions)")
+    if quaternion:
+        _check_quaternion_text(path, label_line, labels)
     osim = opensim()
     try:
         table = (osim.TimeSeriesTableQuaternion if quaternion else osim.TimeSeriesTable)(str(path))
@@ -324,10 +376,13 @@ def read_orientations(path: str | PathLike) -> OrientationTable:
     Raises
     ------
     ValidationError
-        As :func:`read_table`.
+        As :func:`read_table`; also a cell that is not four numbers, a NaN or inf, or a
+        quaternion whose norm is not 1 within :data:`QUATERNION_NORM_TOLERANCE` (file, line and
+        sensor named).
     """
     time, labels, values, _, metadata, header = _read_any(path, quaternion=True)
     quats = values.reshape(len(time), len(labels), 4)
+    _check_quaternions(Path(path), _scan_header(Path(path))[1], labels, quats)
     return OrientationTable(time, labels, quats, metadata, header)
 
 
@@ -575,6 +630,67 @@ def to_degrees(data: pd.DataFrame, model=None) -> pd.DataFrame:
     cols = _rotational_columns(out.columns, model)
     out[cols] = np.rad2deg(out[cols].to_numpy())
     return out
+
+
+def data_line(path: str | PathLike, row: int) -> int:
+    """The 1-based file line of data row ``row`` (0-based) of a ``.mot``/``.sto`` file.
+
+    Parameters
+    ----------
+    path
+        The file (its header is scanned for the column-label line).
+    row
+        0-based data row, as in ``Table.data.iloc[row]``.
+
+    Returns
+    -------
+    int
+        The line number an editor shows, as in every other biofatigue message.
+    """
+    return _scan_header(Path(path))[1] + 1 + int(row)
+
+
+def check_finite(table: Table, path: str | PathLike, *, columns: Iterable[str] | None = None,
+                 what: str = "value", limit: float | None = None, unit: str = "") -> None:
+    """Refuse a NaN or inf (and, with ``limit``, a magnitude above it) in a table read from
+    ``path``, naming the file line and the column.
+
+    Parameters
+    ----------
+    table
+        From :func:`read_table`.
+    path
+        Its file, for the message.
+    columns
+        The columns to check (default all).
+    what
+        What the values are, for the message ("torque", "coordinate").
+    limit
+        Largest plausible magnitude; None: no bound.
+    unit
+        The values' unit, for the message.
+
+    Raises
+    ------
+    ValidationError
+        At the first bad cell, naming ``path:line`` and the column.
+    """
+    cols = list(table.data.columns if columns is None else columns)
+    if not cols:
+        return
+    values = table.data[cols].to_numpy(dtype=float)
+    bad = ~np.isfinite(values)
+    kind = "NaN or inf"
+    if not bad.any() and limit is not None:
+        bad = np.abs(values) > limit
+        kind = "implausibly large"
+    if bad.any():
+        r, c = (int(v) for v in np.argwhere(bad)[0])
+        raise ValidationError(f"{what} is {kind}", path=path, line=data_line(path, r),
+                              column=str(cols[c]),
+                              expected="finite" + (f", |{what}| <= {limit:g} {unit}".rstrip()
+                                                   if limit is not None else ""),
+                              actual=repr(float(values[r, c])))
 
 
 def is_finite_number(x: object) -> bool:

@@ -149,6 +149,15 @@ def verify_folder(folder: str | Path) -> dict[str, Any]:
     return read_json(folder / "config.json")
 
 
+#: Stated range of the data sizes saved in config.json["shapes"] (the architecture's sizes are
+#: bounded by :data:`biofatigue.learn._config.SIZE_LIMITS`); list entries (column names,
+#: subjects) at most the upper bound in number.
+SHAPE_LIMITS: dict[str, tuple[int, int]] = {
+    "n_in": (1, 4096), "n_out": (1, 4096), "n_channels": (1, 4096), "n_frames": (8, 10_000),
+    "n_labels": (1, 100_000), "input_columns": (0, 4096), "output_columns": (0, 4096),
+    "columns": (0, 4096), "subjects": (0, 100_000),
+}
+
 #: Architecture keys added after checkpoints were first written, with the value that gives the
 #: behaviour of the checkpoints saved without them (so those still load).
 ADDED_ARCHITECTURE_KEYS: dict[str, dict[str, Any]] = {"cvae": {"profile_kind": "ratio"}}
@@ -181,6 +190,13 @@ def check_config(config: dict[str, Any], path: Path, name: str | None = None) ->
     shapes = config.get("shapes")
     if not isinstance(shapes, dict) or set(shapes) != set(SHAPE_KEYS[kind]):
         fail("shape keys", "shapes", sorted(SHAPE_KEYS[kind]), sorted(shapes or {}))
+    for key, value in shapes.items():
+        lo, hi = SHAPE_LIMITS.get(key, (0, 100_000))
+        if isinstance(value, list):
+            if len(value) > hi:
+                fail("shape out of range", f"shapes.{key}", f"at most {hi} entries", len(value))
+        elif isinstance(value, bool) or not isinstance(value, int) or not lo <= value <= hi:
+            fail("shape out of range", f"shapes.{key}", f"an integer in [{lo}, {hi}]", value)
     from biofatigue.learn._config import from_mapping
 
     try:

@@ -237,8 +237,49 @@ def from_mapping(cls: type, mapping: dict[str, Any], *, prefix: str = "",
     return validate(dataclasses.replace(base, **values), path=path, prefix=prefix)
 
 
+#: Stated range [low, high] of every integer setting (sizes, counts, epochs). The upper bounds
+#: keep a training configuration or a checkpoint's config.json from allocating what no machine
+#: has (a re-hashed config.json with d_model = 10000000 would ask for ~19 GB); they are far above
+#: anything a gait model of 300-frame stances needs.
+SIZE_LIMITS: dict[str, dict[str, tuple[int, int]]] = {
+    "DataConfig": {"frames_per_stance": (8, 10_000), "min_stance_frames": (1, 10_000),
+                   "max_train_subjects": (0, 100_000)},
+    "TrainSettings": {"epochs": (1, 100_000), "batch_size": (1, 65_536),
+                      "lr_patience": (0, 100_000), "early_stopping_patience": (1, 100_000)},
+    "SurrogateConfig": {"d_model": (1, 1024), "n_heads": (1, 64), "n_layers": (1, 32),
+                        "dim_feedforward": (1, 8192), "fc_hidden": (1, 8192),
+                        "patch_frames": (1, 10_000)},
+    "CVAEConfig": {"latent_dim": (1, 1024), "hidden": (1, 4096), "label_dim": (1, 1024),
+                   "kernel_size": (1, 101), "beta_warmup_epochs": (0, 100_000),
+                   "n_z_samples": (2, 10_000), "profile_knots": (2, 10_000)},
+    "FusionAEConfig": {"latent_dim": (1, 4096), "hidden": (1, 4096), "kernel_size": (1, 101)},
+    "LearnConfig": {"seed": (0, 2**32 - 1), "threads": (0, 4096)},
+}
+
+
+def _check_ranges(cfg: Any, bad) -> None:
+    """Every integer field within :data:`SIZE_LIMITS`, every float field finite."""
+    import math
+
+    limits = SIZE_LIMITS.get(type(cfg).__name__, {})
+    for f in dataclasses.fields(cfg):
+        value = getattr(cfg, f.name)
+        if isinstance(value, bool) or dataclasses.is_dataclass(value):
+            continue
+        if isinstance(value, float) and not math.isfinite(value):
+            bad(f.name, "a finite number", value)
+        if isinstance(value, int) and f.name in limits:
+            lo, hi = limits[f.name]
+            if not lo <= value <= hi:
+                bad(f.name, f"an integer >= {lo} and <= {hi}", value)
+
+
 def validate(cfg: Any, *, path: Path | None = None, prefix: str = ""):
-    """Check value ranges of one configuration section; return it unchanged."""
+    """Check value ranges of one configuration section; return it unchanged.
+
+    Every integer size is bounded (:data:`SIZE_LIMITS`) and every float must be finite, on top
+    of the per-section rules below.
+    """
     def bad(key: str, expected: str, actual: Any) -> None:
         raise ValidationError("invalid value in training configuration", path=path,
                               column=prefix + key, expected=expected, actual=actual)
@@ -258,7 +299,7 @@ def validate(cfg: Any, *, path: Path | None = None, prefix: str = ""):
         if cfg.min_stance_frames < 1:
             bad("min_stance_frames", ">= 1", cfg.min_stance_frames)
     elif isinstance(cfg, SurrogateConfig):
-        if cfg.d_model % cfg.n_heads:
+        if cfg.n_heads >= 1 and cfg.d_model % cfg.n_heads:
             bad("d_model", f"divisible by n_heads={cfg.n_heads}", cfg.d_model)
         for k in ("d_model", "n_heads", "n_layers", "dim_feedforward", "fc_hidden", "patch_frames"):
             if getattr(cfg, k) < 1:
@@ -307,6 +348,7 @@ def validate(cfg: Any, *, path: Path | None = None, prefix: str = ""):
             if cfg.data.frames_per_stance % patch:
                 bad(f"{name}.patch_frames", f"a divisor of data.frames_per_stance = "
                     f"{cfg.data.frames_per_stance}", patch)
+    _check_ranges(cfg, bad)  # after the rules above, whose messages are more specific
     return cfg
 
 
@@ -366,6 +408,13 @@ def with_overrides(cfg: LearnConfig, *, epochs: int | None = None, device: str |
     ValidationError
         ``epochs < 1``, or a value out of range in the resulting configuration.
     """
+    for option, value, key in (("--epochs", epochs, ("TrainSettings", "epochs")),
+                               ("--seed", seed, ("LearnConfig", "seed")),
+                               ("--threads", threads, ("LearnConfig", "threads"))):
+        lo, hi = SIZE_LIMITS[key[0]][key[1]]
+        if value is not None and not lo <= value <= hi:
+            raise ValidationError(f"invalid {option}", column=option,
+                                  expected=f"an integer >= {lo} and <= {hi}", actual=value)
     changes: dict[str, Any] = {}
     if seed is not None:
         changes["seed"] = int(seed)
@@ -374,8 +423,6 @@ def with_overrides(cfg: LearnConfig, *, epochs: int | None = None, device: str |
     if threads is not None:
         changes["threads"] = int(threads)
     if epochs is not None:
-        if epochs < 1:
-            raise ValidationError("invalid --epochs", column="epochs", expected=">= 1", actual=epochs)
         for name in MODEL_NAMES:
             section = getattr(cfg, name)
             changes[name] = dataclasses.replace(

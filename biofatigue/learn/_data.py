@@ -48,6 +48,7 @@ import pandas as pd
 
 from biofatigue import consts
 from biofatigue.errors import ValidationError
+from biofatigue.io._csv import read_csv_strict
 from biofatigue.learn._config import DataConfig
 from biofatigue.learn._heading import canonical_heading, pelvis_angular_acceleration, turn_ground_vectors
 from biofatigue.learn._mirror import mirror
@@ -177,9 +178,9 @@ def _stride_tables(trial_dir: Path, foot: str) -> list[tuple[str, Path, pd.DataF
     feet = ("right", "left") if foot == "both" else (foot,)
     if any((trial_dir / f"strides_{f}.csv").is_file() for f in ("right", "left")):
         per_foot = [(f, trial_dir / f"strides_{f}.csv") for f in feet]
-        return [(f, p, pd.read_csv(p)) for f, p in per_foot if p.is_file()]
+        return [(f, p, read_csv_strict(p, what="stride table")) for f, p in per_foot if p.is_file()]
     path = trial_dir / "strides.csv"
-    table = pd.read_csv(path)
+    table = read_csv_strict(path, what="stride table")
     if "foot" not in table.columns:
         return [("all", path, table)]
     return [(f, path, foot_rows(table, f, path)) for f in feet]
@@ -245,8 +246,9 @@ def _on_ik_frames(values: np.ndarray, own_time: np.ndarray, time_s: np.ndarray, 
     return np.column_stack([np.interp(time_s, own_time, values[:, j]) for j in range(values.shape[1])])
 
 
-def read_trial(trial_dir: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Q (T, 18) in degrees/m, T (T, 15) aligned to the IK frames, and the IK time (T,) in s."""
+def read_trial(trial_dir: Path, *, torques: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Q (T, 18) in degrees/m, T (T, 15) aligned to the IK frames (zeros without ``torques``),
+    and the IK time (T,) in s."""
     from biofatigue.io import read_table
 
     ik_path, id_path = trial_dir / "ik.mot", trial_dir / "id.sto"
@@ -256,6 +258,8 @@ def read_trial(trial_dir: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         rot = [i for i, c in enumerate(Q_COLUMNS) if c not in consts.NOT_CONVERTED_TO_DEGREES]
         q[:, rot] = np.rad2deg(q[:, rot])
     time_s = ik.data.index.to_numpy(np.float64)
+    if not torques:
+        return q, np.zeros((len(time_s), len(T_COLUMNS))), time_s
     idt = read_table(id_path)
     tau = _columns(idt.data, T_COLUMNS, id_path)
     # ID on another time grid: interpolated onto the IK frames where it covers them
@@ -298,7 +302,7 @@ def _subject_sizes(run_dir: Path) -> dict[str, tuple[float, float]]:
     path = run_dir / "subjects.csv"
     if not path.is_file():
         return {}
-    table = pd.read_csv(path)
+    table = read_csv_strict(path, what="subject table")
     for col in ("subject", "mass_kg"):
         if col not in table.columns:
             raise ValidationError("subject table lacks a column", path=path, column=col,
@@ -310,7 +314,7 @@ def _subject_sizes(run_dir: Path) -> dict[str, tuple[float, float]]:
 
 
 def load_run(run_dir: str | Path, cfg: DataConfig | None = None, *,
-             accelerations: bool | None = None) -> StanceSet:
+             accelerations: bool | None = None, torques: bool = True) -> StanceSet:
     """Assemble every usable stance of a run directory.
 
     Trials that lack ``ik.mot``, ``id.sto`` or a stride table are skipped (listed in
@@ -326,6 +330,9 @@ def load_run(run_dir: str | Path, cfg: DataConfig | None = None, *,
         Data settings (feet, frames per stance, heading, mirroring); None: the defaults.
     accelerations
         Fill ``StanceSet.a``; None: ``cfg.acceleration_input``.
+    torques
+        Read ``id.sto``; False: ``StanceSet.t`` is zeros and trials need no ``id.sto`` (for
+        what needs the joint angles only).
 
     Returns
     -------
@@ -346,7 +353,7 @@ def load_run(run_dir: str | Path, cfg: DataConfig | None = None, *,
     n_q, n_t = len(Q_COLUMNS), len(T_COLUMNS)
     sizes = _subject_sizes(run_dir)
     for subject, visit, condition, trial_dir in _trial_dirs(run_dir):
-        needed = [trial_dir / "ik.mot", trial_dir / "id.sto"]
+        needed = [trial_dir / "ik.mot"] + ([trial_dir / "id.sto"] if torques else [])
         has_strides = (trial_dir / "strides.csv").is_file() or any(
             (trial_dir / f"strides_{f}.csv").is_file() for f in ("right", "left"))
         if not all(p.is_file() for p in needed) or not has_strides:
@@ -354,7 +361,7 @@ def load_run(run_dir: str | Path, cfg: DataConfig | None = None, *,
             skipped.append(f"{trial_dir}: missing {', '.join(missing)}")
             log.warning("skipping %s: missing %s", trial_dir, ", ".join(missing))
             continue
-        q, tau, time_s = read_trial(trial_dir)
+        q, tau, time_s = read_trial(trial_dir, torques=torques)
         acc = read_accelerations(trial_dir, time_s, q) if with_acc else np.zeros((len(time_s), 0))
         rate_hz = 1.0 / float(np.median(np.diff(time_s)))
         for foot, path, table in _stride_tables(trial_dir, cfg.foot):

@@ -8,6 +8,7 @@ state_dicts plus JSON counters, and ``torch.load(..., weights_only=True)`` reads
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import logging
@@ -55,28 +56,87 @@ def _batches(tensors: tuple, batch_size: int, generator, shuffle: bool):
         yield tuple(t[idx.to(t.device)] for t in tensors)
 
 
+#: files of a training state folder, in the order they are written; ``manifest.json`` (their
+#: sha256) is written last, so a state interrupted mid-save does not verify and is not resumed.
+STATE_FILES = ("state.pt", "state.json")
+
+
 def _save_state(state_dir: Path, payload: dict, counters: dict) -> None:
     import torch
 
+    from biofatigue.provenance import sha256_file
+
     state_dir.mkdir(parents=True, exist_ok=True)
+    with contextlib.suppress(FileNotFoundError):
+        (state_dir / "manifest.json").unlink()  # the old manifest never vouches for new files
     with atomic_path(state_dir / "state.pt") as tmp, open(tmp, "wb") as fh:
         torch.save(payload, fh)  # a file object: no temporary name inside the archive
     write_json_atomic(state_dir / "state.json", counters)
+    write_json_atomic(state_dir / "manifest.json",
+                      {"sha256": {f: sha256_file(state_dir / f) for f in STATE_FILES}})
 
 
-def _load_state(state_dir: Path, key: str, device) -> tuple[dict, dict] | None:
+def _restart(state_dir: Path, why: str) -> None:
+    log.warning("training state in %s %s: restarting this model's training from epoch 1",
+                state_dir, why)
+    shutil.rmtree(state_dir, ignore_errors=True)
+
+
+def _verified(state_dir: Path) -> bool:
+    from biofatigue.provenance import sha256_file
+
+    try:
+        manifest = json.loads((state_dir / "manifest.json").read_text(encoding="utf-8"))
+        hashes = manifest["sha256"]
+        return (isinstance(hashes, dict) and set(hashes) == set(STATE_FILES)
+                and all(sha256_file(state_dir / f) == hashes[f] for f in STATE_FILES))
+    except (OSError, json.JSONDecodeError, KeyError, TypeError, UnicodeDecodeError):
+        return False
+
+
+def _matches(saved: Any, own: dict) -> bool:
+    """A saved state_dict with the keys and tensor shapes of ``own``."""
+    import torch
+
+    return (isinstance(saved, dict) and set(saved) == set(own)
+            and all(isinstance(saved[k], torch.Tensor) and saved[k].shape == v.shape
+                    for k, v in own.items()))
+
+
+def _load_state(state_dir: Path, key: str, device, net=None) -> tuple[dict, dict] | None:
+    """The saved state (payload, counters) when it verifies and belongs to this run, else None.
+
+    A state whose files do not match their sha256 manifest, that ``torch.load(weights_only=True)``
+    refuses (e.g. a pickle of arbitrary objects) or that does not fit ``net`` is corrupt: a
+    warning says so and the folder is removed, so the model is trained afresh.
+    """
+    import pickle
+
     import torch
 
     js, pt = state_dir / "state.json", state_dir / "state.pt"
     if not (js.is_file() and pt.is_file()):
+        if state_dir.is_dir() and any(state_dir.iterdir()):
+            _restart(state_dir, "is incomplete")
+        return None
+    if not _verified(state_dir):
+        _restart(state_dir, "does not match its sha256 manifest (corrupt or modified)")
         return None
     try:
         counters = json.loads(js.read_text(encoding="utf-8"))
         payload = torch.load(pt, map_location=device, weights_only=True)
-    except (json.JSONDecodeError, RuntimeError, EOFError) as exc:
-        log.warning("ignoring unreadable training state in %s (%s)", state_dir, exc)
+        ok = (isinstance(counters, dict) and isinstance(payload, dict)
+              and {"epoch", "model", "optimizer", "scheduler", "best_model"} <= set(payload)
+              and int(payload["epoch"]) == counters.get("epoch"))
+    except (json.JSONDecodeError, UnicodeDecodeError, RuntimeError, EOFError, OSError, ValueError,
+            TypeError, pickle.UnpicklingError) as exc:
+        _restart(state_dir, f"cannot be read safely ({type(exc).__name__}: {str(exc)[:120]})")
         return None
-    if counters.get("config_key") != key or int(payload["epoch"]) != counters.get("epoch"):
+    if not ok or (net is not None and not (_matches(payload["model"], net.state_dict())
+                                          and _matches(payload["best_model"], net.state_dict()))):
+        _restart(state_dir, "does not fit this model")
+        return None
+    if counters.get("config_key") != key:
         log.warning("training state in %s belongs to another configuration: starting afresh", state_dir)
         return None
     return payload, counters
@@ -113,14 +173,26 @@ def fit(net, loss_fn: LossFn, train: tuple, val: tuple, settings: TrainSettings,
     best_state = {k: v.detach().clone() for k, v in net.state_dict().items()}
     bad_epochs, start_epoch = 0, 1
     if state_dir is not None:
-        loaded = _load_state(state_dir, key, device)
+        loaded = _load_state(state_dir, key, device, net)
         if loaded is not None:
             payload, counters = loaded
+            try:  # optimizer and scheduler first: a refusal there leaves the network untouched
+                opt.load_state_dict(payload["optimizer"])
+                sched.load_state_dict(payload["scheduler"])
+                history = list(counters["history"])
+                int(counters["bad_epochs"]), float(counters["best_val_loss"]), int(counters["best_epoch"])
+            except (ValueError, KeyError, TypeError, RuntimeError) as exc:
+                _restart(state_dir, f"does not fit this optimizer ({type(exc).__name__})")
+                opt = torch.optim.Adam(net.parameters(), lr=settings.learning_rate,
+                                       weight_decay=settings.weight_decay)
+                sched = torch.optim.lr_scheduler.ReduceLROnPlateau(
+                    opt, mode="min", factor=settings.lr_factor, patience=settings.lr_patience,
+                    min_lr=settings.min_lr)
+                loaded = None
+        if loaded is not None:
             net.load_state_dict(payload["model"])
-            opt.load_state_dict(payload["optimizer"])
-            sched.load_state_dict(payload["scheduler"])
             best_state = payload["best_model"]
-            result.history = counters["history"]
+            result.history = history
             result.best_epoch, result.best_val_loss = counters["best_epoch"], counters["best_val_loss"]
             bad_epochs, start_epoch = counters["bad_epochs"], counters["epoch"] + 1
             result.resumed_from_epoch = counters["epoch"]

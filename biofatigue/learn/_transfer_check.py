@@ -123,6 +123,11 @@ def evaluate_transfer(run_dir: str | Path, truth_root: str | Path | None = None,
     run_dir = Path(run_dir)
     truth = Path(truth_root) if truth_root is not None else truth_root_of(run_dir)
     cvae = load_model(run_dir / "models" / "cvae", "cvae")
+    if len(cvae.subjects) < 2:
+        raise ValidationError("a fatigue transfer needs at least two subjects (A's walk with B's "
+                              "fatigue profile)", path=run_dir / "models" / "cvae" / "config.json",
+                              column="subjects", expected=">= 2 subjects the CVAE was trained on",
+                              actual=f"{len(cvae.subjects)}: {', '.join(cvae.subjects)}")
     fields = {f.name for f in dataclasses.fields(DataConfig)}
     data_cfg = dataclasses.replace(DataConfig(), **{k: v for k, v in cvae.config.get("data", {}).items()
                                                      if k in fields})
@@ -203,8 +208,11 @@ def evaluate_transfer(run_dir: str | Path, truth_root: str | Path | None = None,
 
     def shares(p: np.ndarray) -> dict[str, float]:
         ok = p == true
-        return {"all": float(ok.mean()), "other_subjects": float(ok[~own].mean()),
-                "own_subject": float(ok[own].mean())}
+
+        def share(x: np.ndarray) -> float | None:  # None, not nan, for no case at all
+            return float(x.mean()) if x.size else None
+
+        return {"all": share(ok), "other_subjects": share(ok[~own]), "own_subject": share(ok[own])}
 
     result = {
         "rule": ("for each held-out control stance of A and each subject B: decode with every label "

@@ -17,6 +17,12 @@ def _folder_orientations(folder: Path):
     """Orientation table and (T, S, 3) gyroscope/accelerometer of a Physilog sensor folder."""
     from biofatigue.datasets import sensor_orientations
 
+    for c in DEFAULT_IK_SENSORS:
+        p = folder / f"{c}.csv"
+        if p.exists() and not p.is_file():
+            raise ValidationError("a sensor file is not a regular file", path=p,
+                                  expected=f"{c}.csv a Physilog export or cut file",
+                                  actual="a folder" if p.is_dir() else "not a regular file")
     present = [c for c in DEFAULT_IK_SENSORS if (folder / f"{c}.csv").is_file()]
     if "SA" not in present:
         raise ValidationError("no sacrum sensor file in this folder", path=folder,
@@ -29,6 +35,29 @@ def _folder_orientations(folder: Path):
     acc = np.stack([r.acc_m_s2 for r in recs], axis=1)
     sources = {c: result.provenance[c]["source"] for c in result.sensors}
     return result.to_table(), gyr, acc, {"sensors": present, "orientation_sources": sources}
+
+
+def ik_outputs(out: str | PathLike) -> dict[str, Path]:
+    """Every file :func:`run_ik_command` writes for the output ``out``.
+
+    Parameters
+    ----------
+    out
+        The joint-angle output (``.mot``).
+
+    Returns
+    -------
+    dict
+        ``{what: path}``: the motion, the calibrated model ``<stem>.osim``, the calibration,
+        the IK report and the failed frames (``<stem>_calibration.json``, ``<stem>_report.json``,
+        ``<stem>_failed_frames.csv``).
+    """
+    out = Path(out)
+    stem = out.with_suffix("")
+    return {"output": out, "calibrated model": stem.with_suffix(".osim"),
+            "calibration record": Path(f"{stem}_calibration.json"),
+            "IK report": Path(f"{stem}_report.json"),
+            "failed-frames table": Path(f"{stem}_failed_frames.csv")}
 
 
 def run_ik_command(orientations: str | PathLike, out: str | PathLike, *, model=None,
@@ -87,12 +116,12 @@ def run_ik_command(orientations: str | PathLike, out: str | PathLike, *, model=N
     cal = ImuCalibration(cal_config).calibrate(table, base, gyro_rad_s=gyr, acc_m_s2=acc)
     ik = InverseKinematics(ik_config).run(cal.model_, cal.orientations_, gyro_rad_s=gyr,
                                           acc_m_s2=acc, static_window_s=cal.window_s_)
-    stem = out.with_suffix("")
-    model_path = write_model(cal.model_, stem.with_suffix(".osim"))
-    write_json_atomic(Path(f"{stem}_calibration.json"),
+    paths = ik_outputs(out)
+    model_path = write_model(cal.model_, paths["calibrated model"])
+    write_json_atomic(paths["calibration record"],
                       {"config": dataclasses.asdict(cal_config), **dataclasses.asdict(cal.result_)})
-    ik.write(out, report_path=Path(f"{stem}_report.json"))
-    with atomic_path(Path(f"{stem}_failed_frames.csv")) as tmp:
+    ik.write(out, report_path=paths["IK report"])
+    with atomic_path(paths["failed-frames table"]) as tmp:
         ik.failures_.to_csv(tmp, index=False)
     return {"orientations": str(src), "model": str(model) if model else "biofatigue default",
             "height_cm": height_cm, "mass_kg": mass_kg, "calibrated_model": str(model_path),

@@ -97,9 +97,17 @@ def _label_to_code() -> dict[str, str]:
     return {label: code for code, label in SENSOR_OPENSENSE_LABEL.items()}
 
 
+def _absent(ctx: TrialContext, code: str) -> str:
+    """Why a sensor is not used: 'unreadable (<problem>)' for a file the index could not read
+    (e.g. 0 bytes), else 'missing'."""
+    name = f"{code}.csv"
+    why = [p for p in ctx.trial.problems if Path(p.split(":", 1)[0]).name == name]
+    return f"unreadable ({why[0]})" if why else "missing"
+
+
 def _missing_sensor_error(ctx: TrialContext, codes) -> ValidationError:
     missing = [c for c in codes if c not in ctx.trial.sensors]
-    return ValidationError(f"sensor file(s) missing: {', '.join(c + '.csv' for c in missing)}",
+    return ValidationError(", ".join(f"{c}.csv {_absent(ctx, c)}" for c in missing),
                            path=ctx.trial.folder, expected=", ".join(c + ".csv" for c in codes),
                            actual=", ".join(c + ".csv" for c in ctx.trial.sensors) or "none")
 
@@ -163,7 +171,7 @@ def _orientation_inputs(ctx: TrialContext, p: OrientationParams) -> dict[str, Pa
     if p.source != "ahrs" and ctx.trial.raw_folder:
         for c in present:
             raw = Path(ctx.trial.raw_folder) / f"{c}.csv"
-            if raw.is_file():
+            if raw.is_file() and raw.stat().st_size:
                 files[f"raw_{c}"] = raw
     return files
 
@@ -175,7 +183,7 @@ def _orientation_run(ctx: TrialContext, p: OrientationParams) -> StepOutcome:
     result = sensor_orientations(ctx.trial.folder, present, source=p.source, fusion=p.fusion,
                                  gain=p.gain, fusion_config=p.fusion_config)
     write_orientations(ctx.path(ORIENTATIONS_FILE), result.to_table())
-    warnings = [f"{c}.csv missing: IK without {SENSOR_OPENSENSE_LABEL[c]}"
+    warnings = [f"{c}.csv {_absent(ctx, c)}: IK without {SENSOR_OPENSENSE_LABEL[c]}"
                 for c in p.sensors if c not in present]
     sources = {code: result.provenance[code]["source"] for code in result.sensors}
     notes = [f"orientation of {c}: {s}" for c, s in sources.items()]
@@ -276,7 +284,7 @@ def _events_run(ctx: TrialContext, p: ImuEventConfig) -> StepOutcome:
     feet, paths, warnings = {}, {}, []
     for foot, code in _FOOT_SENSOR.items():
         if code not in ctx.trial.sensors:
-            warnings.append(f"{code}.csv missing: no {foot}-foot strides")
+            warnings.append(f"{code}.csv {_absent(ctx, code)}: no {foot}-foot strides")
             continue
         rec = read_sensor_file(ctx.trial.sensor_file(code), code)
         feet[foot], paths[foot] = rec.data, str(rec.path)

@@ -120,7 +120,9 @@ def discover_trials(root: str | PathLike, *, subjects=None, visits=None,
     for (sub, visit, cond), g in walk.groupby(["subject", "visit", "condition"], sort=True):
         folder = Path(g["path"].iloc[0]).parent
         raw = Path(root) / "raw" / f"OG_{visit}_raw" / sub
-        sensors = tuple(sorted(g["sensor"], key=order.get))
+        # an unreadable file (e.g. 0 bytes) counts as missing: the trial goes on without that
+        # sensor, as far as it can, and says why (a missing sacrum still stops its IK)
+        sensors = tuple(sorted(g.loc[g["problem"] == "", "sensor"], key=order.get))
         problems = tuple(p for p in g["problem"] if p)
         trials.append(Trial(subject=sub, visit=visit, condition=cond, folder=str(folder),
                             sensors=sensors, raw_folder=str(raw) if raw.is_dir() else None,

@@ -20,6 +20,8 @@ def truth_readme(cfg: SynthConfig, summary: dict[str, Any]) -> str:
         f"- visits: {', '.join(cfg.visits)}; walking per condition: {cfg.minutes_per_condition:g} min;"
         f" seed: {cfg.seed}; sensors at {cfg.sampling_rate_hz:g} Hz",
         "- configuration: `config.json` (reload with `SynthConfig.from_dict`); provenance: `run.json`",
+        "- `generated_files.json`: every file the generator wrote in this tree (`--force` removes",
+        "  these and nothing else)",
         "",
         "## Time base",
         "Raw recordings are one continuous file per visit; sample i (0-based data row) has time",

@@ -79,9 +79,11 @@ class TempoProfile:
         """
         if not isinstance(strides, pd.DataFrame):
             source = str(strides)
+            from biofatigue.io._csv import read_csv_strict
+
             try:
-                strides = pd.read_csv(strides)
-            except (OSError, pd.errors.ParserError, UnicodeDecodeError) as exc:
+                strides = read_csv_strict(strides, what="stride table")
+            except OSError as exc:
                 raise ValidationError(f"cannot read stride table: {exc}", path=source) from exc
         missing = [c for c in _REQUIRED if c not in strides.columns]
         if missing:

@@ -191,7 +191,9 @@ def test_sensor_with_different_length_or_rate(tmp_path):
     folder = _folder(tmp_path / "b", {"SA": sig, "ST": known_signal(1.5)})
     with pytest.raises(ValidationError) as exc:
         sensor_orientations(folder, ["SA", "ST"])
-    assert "do not cover the same time span" in str(exc.value) and exc.value.path.endswith("SA.csv")
+    # the short recording is named (issue 14.7), with the one it falls short of
+    assert "do not cover the same time span" in str(exc.value) and exc.value.path.endswith("ST.csv")
+    assert "SA.csv" in str(exc.value)
     wide = sensor_orientations(folder, ["SA", "ST"], read_config=ReadConfig(max_trim_s=1.6))
     assert len(wide.time_s) == len(known_signal(1.5).time_s)
     folder2 = tmp_path / "other"

@@ -126,3 +126,18 @@ def test_time_scale_repeats_the_motion():
 def test_invalid_parameters_raise_with_expected_vs_actual(make):
     with pytest.raises(ValidationError, match=r"expected .*, got"):
         make(_gait_torques(duration_s=2.0))
+
+
+def test_fixed_step_rk4_agrees_with_lsoda():
+    """The fast fixed-step integrator (used by the synthesis) against the LSODA reference."""
+    from biofatigue.intensity import OdeConfig, ThreeCCParameters, simulate_3cc
+
+    rng = np.random.default_rng(0)
+    t = np.arange(0.0, 60.0, 1 / 16)
+    tl = np.clip(0.3 + 0.25 * np.sin(2 * np.pi * 0.9 * t)[:, None] + 0.05 * rng.standard_normal((len(t), 3)), 0, 1)
+    p = ThreeCCParameters(np.array([0.0097, 0.015, 0.00589]), np.array([0.00091, 0.00149, 0.00058]))
+    ref = simulate_3cc(t, tl, p)
+    fast = simulate_3cc(t, tl, p, config=OdeConfig(method="rk4"))
+    assert np.abs(fast.mf - ref.mf).max() < 1e-4 * max(1.0, ref.mf.max())
+    assert np.abs(fast.ma - ref.ma).max() < 1e-3
+    np.testing.assert_allclose(fast.ma + fast.mr + fast.mf, 1.0, atol=1e-9)

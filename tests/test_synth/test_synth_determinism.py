@@ -86,9 +86,14 @@ def test_output_folder_of_another_tree_is_refused_or_replaced(micro_trees, tmp_p
     shutil.copytree(c, target)  # seed 4
     with pytest.raises(ValidationError, match="another configuration"):
         generate_dataset(target, MICRO, workers=1)
-    (target / "interim" / "stale_marker").write_text("x")
+    (target / "interim" / "stale_marker").write_text("x")  # the user's file: kept (issue 14.9)
+    (target / "raw" / "OG_st_raw" / "notes.txt").write_text("mine")
     generate_dataset(target, MICRO, workers=1, overwrite=True)
-    assert _digest(target) == _digest(a) and not (target / "interim" / "stale_marker").exists()
+    assert (target / "interim" / "stale_marker").read_text() == "x"
+    assert (target / "raw" / "OG_st_raw" / "notes.txt").read_text() == "mine"
+    (target / "interim" / "stale_marker").unlink()
+    (target / "raw" / "OG_st_raw" / "notes.txt").unlink()
+    assert _digest(target) == _digest(a)
     generate_dataset(target, MICRO, workers=1)  # same configuration: fine, same bytes
     assert _digest(target) == _digest(a)
 

@@ -1,0 +1,79 @@
+"""biofatigue evaluate: the paper's tables on a small trained run, and the metrics themselves."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from biofatigue.cli.main import main
+from biofatigue.evaluation import diversity, fid, mae, pearson_flat, pearson_per_coordinate, to_percent
+
+pytestmark = pytest.mark.filterwarnings("ignore::UserWarning")
+
+
+def test_fid_is_zero_for_one_set_and_the_squared_shift_for_a_shifted_one():
+    x = np.random.default_rng(0).normal(size=(4000, 3))
+    assert fid(x, x) == pytest.approx(0.0, abs=1e-4)
+    shift = np.array([1.0, -2.0, 0.5])
+    assert fid(x, x + shift) == pytest.approx(float(shift @ shift), rel=1e-3)
+    # a wider spread: Tr(S_r + S_g - 2 sqrt(S_r S_g)) = 3 (1 + 4 - 2 * 2) for unit vs 2-sd sets
+    assert fid(x, 2.0 * x) == pytest.approx(3.0, rel=0.05)
+
+
+def test_diversity_pearson_mae_and_the_stance_grid():
+    f = np.array([[0.0, 0.0], [3.0, 4.0]])
+    assert diversity(f, n_pairs=50) == pytest.approx(5.0)
+    assert diversity(np.ones((10, 2))) == 0.0
+    t = np.linspace(0, 1, 300)[:, None]
+    a = np.hstack([np.sin(6 * t), t])
+    assert pearson_per_coordinate(a, 2 * a + 1) == pytest.approx(1.0)
+    assert pearson_per_coordinate(-a, a) == pytest.approx(-1.0)
+    assert pearson_flat(a, a) == pytest.approx(1.0)
+    assert mae(a, a + 0.5) == pytest.approx(0.5)
+    p = to_percent(a)
+    assert p.shape == (101, 2) and p[0, 1] == 0.0 and p[-1, 1] == pytest.approx(1.0)
+    assert p[50, 1] == pytest.approx(0.5, abs=1e-9)
+
+
+@pytest.fixture(scope="module")
+def evaluation(fusion_run, tmp_path_factory):
+    out = tmp_path_factory.mktemp("evaluation") / "eval"
+    rc = main(["-q", "evaluate", str(fusion_run), "--out", str(out), "--seeds", "0,1", "--max-stances", "3"])
+    assert rc == 0
+    return out
+
+
+def test_tables_and_their_arrays(evaluation):
+    t1 = pd.read_csv(evaluation / "table_I.csv")
+    t2 = pd.read_csv(evaluation / "table_II.csv")
+    assert len(t1) == 6 * 2 + 5 and set(t1["mode"]) >= {"paper", "residual"}
+    assert len(t2) == 1 + 6 * 2 and t2["version"].iloc[0] == "ground truth"
+    assert (t1["n_pairs"] == 6).all()  # 3 subjects: 6 ordered pairs
+    assert ((t1["n_seeds"] == 2) | (t1["kind"] == "baseline")).all()
+    for name in ("table_I.md", "table_II.md", "summary.json", "curves_table_I.png", "progressive_synthesis.png",
+                 "evaluation.run.json"):
+        assert (evaluation / name).is_file(), name
+    assert "Synthetic-data numbers" in (evaluation / "table_I.md").read_text()
+    # every figure is recomputable from compared/: the identity baseline's MAE to GT_A and
+    # B's-mean baseline's to GT_B (0: it is GT_B) from the saved arrays
+    per_pair = pd.read_csv(evaluation / "table_I_per_pair.csv")
+    for row, ref, col in (("baseline_identity", "gt_a", "mae_gt_a"), ("baseline_offset_transfer", "true_target", "mae_true")):
+        maes = []
+        for f in sorted((evaluation / "compared" / "table_I" / row).glob("*.npz")):
+            d = np.load(f)
+            maes.append(np.abs(d["synthesized"][0] - d[ref]).mean())
+            assert list(d["columns"])[:3] == ["pelvis_tilt", "pelvis_list", "pelvis_rotation"]
+        assert np.mean(maes) == pytest.approx(float(t1.set_index("row").loc[row, f"{col}_mean"]), rel=1e-4)
+        assert len(maes) == len(per_pair[per_pair["row"] == row])
+    assert float(t1.set_index("row").loc["baseline_subject_mean_B", "mae_gt_b_mean"]) < 1e-4
+    summary = json.loads((evaluation / "summary.json").read_text())
+    assert {"true_target_best_fatiguefusion_row", "table_II", "note"} <= set(summary)
+
+
+def test_evaluate_refuses_a_run_without_models(tmp_path, capsys):
+    (tmp_path / "run").mkdir()
+    assert main(["evaluate", str(tmp_path / "run"), "--truth", str(tmp_path)]) == 2
+    assert "trained model" in capsys.readouterr().err
