@@ -142,7 +142,7 @@ class _Subject:
     """One source subject A: its control trial, the held-out stances, the chain's parts.
 
     The chain is run in batches: :meth:`prepare` integrates the 3CC-lambda of every (profile,
-    seed, FI) asked for in one vectorised system per FI, :meth:`run` passes every job's T'
+    FI) asked for in one vectorised system per FI, :meth:`run` passes every job's T'
     through the surrogate FD in one call. Each job is exactly the chain of
     :meth:`FatigueFusion.stance_chain` on A's walk, taken at the held-out stances.
     """
@@ -157,40 +157,44 @@ class _Subject:
         self.sub = _subset(self.batch, self.rows)
         self.t_nf = ff.inverse_dynamics(self.batch, self.src)
         self._t_f: dict[tuple[str, int], np.ndarray] = {}
-        self._rc: dict[tuple[str, int, float], np.ndarray] = {}
+        self._rc: dict[tuple[str | None, float], np.ndarray] = {}
         self._own: dict[bool, np.ndarray] = {}
 
     @property
     def source_q(self) -> np.ndarray:
         return self.sub.q
 
-    def t_f(self, label: str | None, seed: int) -> np.ndarray:
-        """T_f of the whole walk (label None: A's own T_nf, the Fatigue-PINN baseline)."""
+    def t_f(self, label: str | None, seed: int | None) -> np.ndarray:
+        """T_f on the held-out stances (seed None: the decoder's mean, on the whole walk, the
+        3CC's load); label None: A's own T_nf (the Fatigue-PINN baseline)."""
         if label is None:
-            return self.t_nf
+            return self.t_nf if seed is None else self.t_nf[self.rows]
         key = (label, seed)
         if key not in self._t_f:
-            cfg = SynthesisConfig(profiles=((label, 1.0),), seed=seed)
-            self._t_f[key] = self.ff.fatigue_features(self.t_nf, cfg)[0]
+            t_nf = self.t_nf if seed is None else self.t_nf[self.rows]
+            cfg = SynthesisConfig(profiles=((label, 1.0),), seed=seed or 0, z="mean" if seed is None else "sample")
+            self._t_f[key] = self.ff.fatigue_features(t_nf, cfg)[0]
         return self._t_f[key]
 
     def prepare(self, jobs: list[tuple[str | None, int, float]]) -> None:
-        """Integrate the 3CC-lambda for every (label, seed, FI > 0) not done yet, per FI at once."""
+        """Integrate the 3CC-lambda for every (label, FI > 0) not done yet, per FI at once (its
+        load is the decoder's mean, as in the chain: the same for every seed)."""
         cfg = SynthesisConfig(profiles=(("source", 1.0),))
-        todo = sorted({j for j in jobs if j[2] > 0 and j not in self._rc}, key=lambda j: (j[2], j[0] or "", j[1]))
-        for fi in sorted({j[2] for j in todo}):
-            keys = [j for j in todo if j[2] == fi]
-            curves = self.ff.capacity_curves([self.t_f(lab, seed) for lab, seed, _ in keys], self.batch,
+        todo = sorted({(j[0], j[2]) for j in jobs if j[2] > 0 and (j[0], j[2]) not in self._rc},
+                      key=lambda j: (j[1], j[0] or ""))
+        for fi in sorted({j[1] for j in todo}):
+            keys = [j for j in todo if j[1] == fi]
+            curves = self.ff.capacity_curves([self.t_f(lab, None) for lab, _ in keys], self.batch,
                                              self.src, fi, cfg)
             for key, (rc, _) in zip(keys, curves):
                 self._rc[key] = rc[self.rows]
 
     def torques(self, label: str | None, seed: int, fi: float) -> np.ndarray:
         """T_f+ on the held-out stances: T_f, times RC_d where FI > 0."""
-        t = self.t_f(label, seed)[self.rows]
+        t = self.t_f(label, seed)
         if fi > 0:
             self.prepare([(label, seed, fi)])
-            t = t * self._rc[(label, seed, fi)]
+            t = t * self._rc[(label, fi)]
         return t
 
     def own(self, use_ae: bool) -> np.ndarray:
@@ -420,6 +424,7 @@ def evaluate(run_dir: str | Path, truth_root: str | Path | None = None, out_dir:
     summary["feature_extractor"] = {"train_accuracy": feats.train_accuracy_, "n_classes": feats.n_classes_,
                                     "config": dataclasses.asdict(cfg.features)}
     summary["n_source_stances"] = {a: int(len(sources[a].rows)) for a in subjects}
+    summary["diagnosis"] = _diagnosis(subjects, gt, gt_ctl, true_t, true_c)
     summary["seconds"] = time.perf_counter() - t_start
     from biofatigue.evaluation._report import write_evaluation
 
@@ -502,3 +507,22 @@ def _progressive_example(ff: FatigueFusion, sa: _Subject, b: str, path: Path, se
                               [f"{sa.name} (non-fatigued)", f"{b}'s fatigue"],
                               f"Progressive fatigue: {sa.name}'s walk gaining {b}'s fatigue, FI 30 % "
                               f"(synthetic data)")
+
+
+def _diagnosis(subjects, gt, gt_ctl, true_t, true_c) -> dict[str, Any]:
+    """How large the true fatigue effects are against the pipeline's own session-to-session
+    differences (what every model trained on the run's IMU-derived data learns as "fatigue")."""
+    per = {}
+    for a in subjects:
+        session = (gt[a] - true_t[(a, a)]) - (gt_ctl[a] - true_c[a])
+        per[a] = {"true_effect_deg": float(np.mean([np.abs(true_t[(a, b)] - true_c[a]).mean() for b in subjects])),
+                  "pipeline_session_difference_deg": float(np.abs(session).mean()),
+                  "pipeline_error_control_deg": float(np.abs(gt_ctl[a] - true_c[a]).mean()),
+                  "largest_session_difference": {
+                      "coordinate": ANGLE_COLUMNS[int(np.argmax(np.abs(session).mean(axis=0)))],
+                      "deg": float(np.abs(session).mean(axis=0).max())}}
+    keys = ("true_effect_deg", "pipeline_session_difference_deg", "pipeline_error_control_deg")
+    return {"what": ("mean |true fatigue effect| (true target minus A's true control walk) against the run's "
+                     "session-to-session difference of its own IK error (A's fatigued minus control walk, each "
+                     "against its truth): a pipeline-derived fatigue effect carries both"),
+            "mean": {k: float(np.mean([v[k] for v in per.values()])) for k in keys}, "per_subject": per}

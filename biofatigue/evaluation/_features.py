@@ -33,7 +33,7 @@ class FeatureConfig:
 
     feature_dim: int = 32
     hidden: int = 48
-    epochs: int = 30
+    epochs: int = 20
     batch_size: int = 64
     learning_rate: float = 2e-3
     seed: int = 0

@@ -35,12 +35,13 @@ def pearson_per_coordinate(a: np.ndarray, b: np.ndarray, min_sd: float = 0.1) ->
     """Mean over coordinates of the Pearson r of two (P, C) curves; coordinates whose
     reference ``b`` varies by less than ``min_sd`` are left out (r undefined or noise)."""
     a, b = np.asarray(a, np.float64), np.asarray(b, np.float64)
-    rs = []
-    for j in range(a.shape[1]):
-        if b[:, j].std() < min_sd or a[:, j].std() < 1e-9:
-            continue
-        rs.append(np.corrcoef(a[:, j], b[:, j])[0, 1])
-    return float(np.mean(rs)) if rs else float("nan")
+    da, db = a - a.mean(axis=0), b - b.mean(axis=0)
+    sa, sb = np.sqrt((da ** 2).mean(axis=0)), np.sqrt((db ** 2).mean(axis=0))
+    keep = (sb >= min_sd) & (sa >= 1e-9)
+    if not keep.any():
+        return float("nan")
+    r = (da[:, keep] * db[:, keep]).mean(axis=0) / (sa[keep] * sb[keep])
+    return float(r.mean())
 
 
 def pearson_flat(a: np.ndarray, b: np.ndarray) -> float:

@@ -68,14 +68,36 @@ def write_evaluation(out: Path, table1: pd.DataFrame, table2: pd.DataFrame, per_
     write_text_atomic(out / "table_II.md", "# Table II: ablation (FID, Diversity)\n\n" + note
                       + table_two_markdown(table2))
     paths["table_I_md"], paths["table_II_md"] = out / "table_I.md", out / "table_II.md"
-    # the arrays compared, per row and pair
+    # the arrays compared: per row the synthesized mean stances of every pair and seed; the
+    # references once per pair (references.npz)
     cols = np.array(ANGLE_COLUMNS)
+    folder = out / "compared" / "table_I"
+    folder.mkdir(parents=True, exist_ok=True)
+    pair_keys = sorted({(a, b) for _, a, b in arrays})
+    first = {}
     for (row, a, b), arr in arrays.items():
-        folder = out / "compared" / "table_I" / row
-        folder.mkdir(parents=True, exist_ok=True)
-        with atomic_path(folder / f"{a}__{b}.npz") as tmp:
+        first.setdefault((a, b), arr)
+    refs = {k: np.stack([first[p][k] for p in pair_keys]) for k in ("source", "gt_a", "gt_b", "true_control_a")}
+    with atomic_path(folder / "references.npz") as tmp:
+        with open(tmp, "wb") as fh:
+            np.savez(fh, columns=cols, pairs=np.array([f"{a}__{b}" for a, b in pair_keys]), **refs)
+    for row in dict.fromkeys(r for r, _, _ in arrays):
+        keys = [p for p in pair_keys if (row, *p) in arrays]
+        data = {"synthesized": np.stack([arrays[(row, *p)]["synthesized"] for p in keys]),
+                "seeds": arrays[(row, *keys[0])]["seeds"],
+                "true_target": np.stack([arrays[(row, *p)]["true_target"] for p in keys]),
+                "source": np.stack([arrays[(row, *p)]["source"] for p in keys])}
+        with atomic_path(folder / f"{row}.npz") as tmp:
             with open(tmp, "wb") as fh:
-                np.savez_compressed(fh, columns=cols, **arr)
+                np.savez(fh, columns=cols, pairs=np.array([f"{a}__{b}" for a, b in keys]), **data)
+    write_text_atomic(folder / "README.txt",
+                      "Arrays each Table I figure was computed from (numpy .npz; 101 points of the stance x the "
+                      "joint-angle columns, degrees).\n<row>.npz: pairs (A__B), seeds, synthesized (pair, seed, "
+                      "point, column): the mean synthesized stance of A's held-out stances; source: A's mean "
+                      "held-out non-fatigued stance; true_target: A's walk with the profile subject's fatigue "
+                      "(generator's truth; A's own true fatigued walk for FSF -> A rows).\nreferences.npz: per "
+                      "pair gt_a, gt_b (the run's mean fatigued stances of A and B), source, true_control_a (A's "
+                      "true non-fatigued walk).\n")
     paths["compared"] = out / "compared"
     write_json_atomic(out / "summary.json", summary)
     paths["summary"] = out / "summary.json"

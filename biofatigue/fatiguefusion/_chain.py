@@ -374,9 +374,15 @@ class FatigueFusion:
         return out
 
     def intensity(self, t_f: list[np.ndarray], batch: StanceBatch, src: SourceMotion,
-                  cfg: SynthesisConfig) -> tuple[list[np.ndarray], dict[str, Any]]:
-        """3CC-lambda over the motion's time: RC_d(t) per joint applied to every T_f^n."""
-        mix = sum(w * t for w, t in zip(cfg.weights, t_f))
+                  cfg: SynthesisConfig, t_nf: np.ndarray | None = None) -> tuple[list[np.ndarray], dict[str, Any]]:
+        """3CC-lambda over the motion's time: RC_d(t) per joint applied to every T_f^n.
+
+        The target load is the fusion-weighted mix of the profiles' fatigued torques decoded
+        at the CVAE's mean (z = 0, from ``t_nf``), so the capacity curve, a control variable of
+        its own, does not change with the z draw (``t_f`` itself when ``t_nf`` is None).
+        """
+        loads = t_f if t_nf is None else self.fatigue_features(t_nf, dataclasses.replace(cfg, z="mean"))
+        mix = sum(w * t for w, t in zip(cfg.weights, loads))
         (rc_s, info), = self.capacity_curves([mix], batch, src, float(cfg.intensity), cfg)
         return [t * rc_s for t in t_f], info
 
@@ -472,7 +478,7 @@ class FatigueFusion:
         info: dict[str, Any] = {}
         t_fp = t_f
         if cfg.use_intensity:
-            t_fp, info = self.intensity(t_f, batch, src, cfg)
+            t_fp, info = self.intensity(t_f, batch, src, cfg, t_nf)
         w = self.stance_weights(batch, src, cfg)
         inputs = ([t_nf] + t_fp) if np.ndim(w) == 2 else t_fp
         t_fused = self.fuse(inputs, w, cfg.use_fusion_ae)

@@ -277,6 +277,11 @@ def build_report(run_dir: str | os.PathLike, out: str | os.PathLike,
                                         "Fatigue - control per subject (dots) and their mean (bar; red "
                                         "when beyond the noise band, grey line) in % of the control mean."))
             body.append(H.table(pooled, flag_column="beyond_noise"))
+            avg_rows = per_subject[per_subject["statistic"].str.endswith("_avg")]
+            body.append("<details><summary>per subject: fatigue - control of every mean, with its noise "
+                        "band</summary>" + H.table(avg_rows, flag_column="beyond_noise")
+                        + "<p class=\"muted\">Every statistic in <code>paired_differences_per_subject.csv"
+                        "</code>.</p></details>")
         body.append("<h3>Per subject and condition</h3>")
         show = [c for c in agg.columns if not c.endswith("_CV") and not c.endswith("_SI")]
         body.append("<p class=\"muted\">Means (<code>_avg</code>) below; every <code>_CV</code> and "
@@ -374,10 +379,10 @@ def build_report(run_dir: str | os.PathLike, out: str | os.PathLike,
             _write_csv(cap, out / "capacity_3cc_lambda.csv", files)
             learned_body.append("<h3>3CC-lambda capacity curves</h3>")
             learned_body.append(H.image(fp, "capacity curves",
-                                        f"{H.esc(title)}. biofatigue.intensity.simulate (ODE, Frey-Law F and R per "
-                                        "joint region, lambda 1, global normalisation): the most fatigued joint "
-                                        "reaches the floor at its fatigue peak, the others stay above in proportion. "
-                                        "Torques taken at 16 Hz (within 0.002 of every frame's curves on the demo data). Left-side joints dashed."))
+                                        f"{H.esc(title)}. biofatigue.intensity.simulate (3CC ODE, fixed-step RK4 on "
+                                        "every frame; Frey-Law F and R per joint region, lambda 1, global "
+                                        "normalisation): the most fatigued joint reaches the floor at its fatigue "
+                                        "peak, the others stay above in proportion. Left-side joints dashed."))
         if learned_body:
             sections.append(("learned", "Learned stages", "".join(learned_body)))
 

@@ -180,23 +180,23 @@ def fatigue_profile_heatmap(curves: pd.DataFrame, path: Path) -> None:
     _save(fig, path)
 
 
-def capacity_curves(trial_dir: Path, mass_kg: float, level: float = 0.2,
-                    rate_hz: float = 16.0, *, trial: tuple | None = None) -> pd.DataFrame:
-    """RC_d(t) per joint of one trial's ID torques (:func:`biofatigue.intensity.simulate`, ODE).
+def capacity_curves(trial_dir: Path, mass_kg: float, level: float = 0.2, *,
+                    trial: tuple | None = None) -> pd.DataFrame:
+    """RC_d(t) per joint of one trial's ID torques (:func:`biofatigue.intensity.simulate`).
 
-    The torques are taken every ``round(fs / rate_hz)``-th frame: the 3CC states change over
-    seconds, and the curves agree with those of every frame to 0.002 at 16 Hz (0.007 at
-    10 Hz) on the demo data (128 Hz trials), in about a quarter of the time. Columns: ``time_s``, then one per joint torque column.
-    ``trial``: the trial as :func:`biofatigue.learn._data.read_trial` returned it (read if None).
+    Every frame, the 3CC integrated with the fixed-step RK4 of :class:`OdeConfig`
+    (``method="rk4"``: within 1e-4 of the LSODA reference in MF, a fraction of its time).
+    Columns: ``time_s``, then one per joint torque column. ``trial``: the trial as
+    :func:`biofatigue.learn._data.read_trial` returned it (read if None).
     """
-    from biofatigue.intensity import IntensityConfig, simulate
+    from biofatigue.intensity import IntensityConfig, OdeConfig, simulate
     from biofatigue.learn._data import T_COLUMNS, read_trial
 
     _, tau, time_s = trial if trial is not None else read_trial(trial_dir)
-    fs = 1.0 / float(np.median(np.diff(time_s)))
-    step = max(1, int(round(fs / rate_hz)))
-    df = pd.DataFrame(tau[::step], index=pd.Index(time_s[::step], name="time"), columns=list(T_COLUMNS))
-    cfg = IntensityConfig(mass_kg=mass_kg) if np.isfinite(mass_kg) and mass_kg > 0 else IntensityConfig()
+    df = pd.DataFrame(tau, index=pd.Index(time_s, name="time"), columns=list(T_COLUMNS))
+    ode = OdeConfig(method="rk4")
+    cfg = (IntensityConfig(mass_kg=mass_kg, ode=ode) if np.isfinite(mass_kg) and mass_kg > 0
+           else IntensityConfig(ode=ode))
     res = simulate(df, level, config=cfg, path=str(trial_dir / "id.sto"))
     out = res.rc_d.copy()
     out.insert(0, "time_s", out.index.to_numpy() - out.index[0])

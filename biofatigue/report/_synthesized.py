@@ -180,6 +180,12 @@ def section(results: list[dict], agg: pd.DataFrame, cycles: dict, out: Path, fil
                 if len(g) and lab not in [x["walk"] for x in rows]:
                     rows.append({"walk": lab, "events": "foot IMU", **g.iloc[0].to_dict()})
         syn = GaitParameters().calculate(r["strides"]).aggregates_
+        st = r["strides"]
+        low = int((st["stance_ratios"] < 0.5).sum())
+        body.append(f"<p class=\"muted\">{len(st)} strides detected by the kinematic path, "
+                    f"{int(syn['n_outliers'].iloc[0])} outliers by DUO-GAIT's rules ({low} with a stance "
+                    "ratio below 0.5: the kinematic FO is early against the IMU path's, see the check "
+                    "against the true target below when it is available).</p>")
         rows.append({"walk": "synthesized", "events": "kinematic (FK)", **syn.iloc[0].to_dict()})
         if "truth_strides" in r:
             tru = GaitParameters().calculate(r["truth_strides"]).aggregates_

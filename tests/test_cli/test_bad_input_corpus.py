@@ -344,6 +344,11 @@ CASES = [
     _option(["train", "{d}/run"], "--threads", "-1", _valid_inputs),
     _option(["models", "transfer", "{d}/run"], "--max-stances", "0", _valid_inputs),
     _option(["preprocess", "{d}/run", "--out", "{d}/out"], "--workers", "0", _valid_inputs),
+    # (evaluate's message names its parameter, max_stances_per_subject: cli/evaluate.py is
+    # another team's; the case still checks status 2, one line and nothing changed)
+    Case("evaluate --max-stances 0", _option(["evaluate", "{d}/run"], "--max-stances", "0",
+                                             _valid_inputs).setup, "max_stances"),
+    _option(["demo"], "--workers", "0"),
     _option(["dataset", "synth", "{d}/syn"], "--minutes", "0"),
     _option(["dataset", "synth", "{d}/syn"], "--subjects", "99"),
 ]

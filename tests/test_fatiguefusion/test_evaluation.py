@@ -60,13 +60,15 @@ def test_tables_and_their_arrays(evaluation):
     # every figure is recomputable from compared/: the identity baseline's MAE to GT_A and
     # B's-mean baseline's to GT_B (0: it is GT_B) from the saved arrays
     per_pair = pd.read_csv(evaluation / "table_I_per_pair.csv")
+    folder = evaluation / "compared" / "table_I"
+    refs = np.load(folder / "references.npz")
+    assert list(refs["columns"])[:3] == ["pelvis_tilt", "pelvis_list", "pelvis_rotation"]
     for row, ref, col in (("baseline_identity", "gt_a", "mae_gt_a"), ("baseline_offset_transfer", "true_target", "mae_true")):
-        maes = []
-        for f in sorted((evaluation / "compared" / "table_I" / row).glob("*.npz")):
-            d = np.load(f)
-            maes.append(np.abs(d["synthesized"][0] - d[ref]).mean())
-            assert list(d["columns"])[:3] == ["pelvis_tilt", "pelvis_list", "pelvis_rotation"]
-        assert np.mean(maes) == pytest.approx(float(t1.set_index("row").loc[row, f"{col}_mean"]), rel=1e-4)
+        d = np.load(folder / f"{row}.npz")
+        assert list(d["pairs"]) == list(refs["pairs"])
+        target = refs[ref] if ref in refs else d[ref]
+        maes = np.abs(d["synthesized"][:, 0] - target).mean(axis=(1, 2))
+        assert maes.mean() == pytest.approx(float(t1.set_index("row").loc[row, f"{col}_mean"]), rel=1e-4)
         assert len(maes) == len(per_pair[per_pair["row"] == row])
     assert float(t1.set_index("row").loc["baseline_subject_mean_B", "mae_gt_b_mean"]) < 1e-4
     summary = json.loads((evaluation / "summary.json").read_text())

@@ -20,10 +20,7 @@ from biofatigue.provenance import sha256_file
     ("cvae.train", "epochs", 10**9), ("id.train", "learning_rate", "nan"),
 ])
 def test_train_toml_sizes_are_bounded(tmp_path, section, key, value):
-    head, _, sub = section.partition(".")
-    text = value if isinstance(value, int) else value  # TOML spells nan as nan
-    body = f"[{section}]\n{key} = {text}\n" if sub else f"[{head}]\n{key} = {text}\n"
-    (tmp_path / "train.toml").write_text(body)
+    (tmp_path / "train.toml").write_text(f"[{section}]\n{key} = {value}\n")  # TOML spells nan as nan
     with pytest.raises(ValidationError, match=key) as info:
         load_config(tmp_path / "train.toml")
     assert "train.toml" in str(info.value)

@@ -80,7 +80,7 @@ def test_bootstrap_se_matches_sampling_theory():
 
 
 def test_trial_noise_uses_the_aggregated_strides():
-    from test_gait_parameters_helpers import strides
+    from report_strides import strides
 
     res = GaitParameters().calculate(strides())
     nz = trial_noise(res.per_stride_)

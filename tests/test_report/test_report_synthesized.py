@@ -12,7 +12,7 @@ import pytest
 from biofatigue.parameters import GaitParameters, flag_outliers
 from biofatigue.report._cycles import ANGLES, PERCENT, cycles_from_motion
 from biofatigue.report._synthesized import find_motions, kinematic_vs_truth, section
-from test_gait_parameters_helpers import strides as make_strides
+from report_strides import strides as make_strides
 
 
 def _walk(strides: pd.DataFrame, rate=128.0):
