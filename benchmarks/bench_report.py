@@ -17,13 +17,12 @@ Usage::
     .venv/bin/python benchmarks/bench_report.py RUN_DIR [--synthesized DIR] [--evaluation DIR]
         [--reference SPEC] [--repeats 2] [--workers 2] [--kinematic-check TRUTH]
 
-Measured (2-core shared machine, other test suites and an evaluation running: 1-minute load
-average 4.5-6, i.e. the report got well under its 2 cores), the main job's run (8 subjects,
-16 trials, 4 trained models) with its synthesized motion and ``--reference DATA/truth``:
-CPU 33-37 s (the command and its worker processes together; the main process 12-14 s), wall
-41-73 s under that load. An idle 2-core machine gives about CPU / 2 = 17-19 s (the main
-process's own path is shorter than that); the 30 s goal could not be shown here as a wall
-time. ``--kinematic-check`` on the demo truth (16 true walks): median stride time error 0.54
+Measured on a 2-core machine shared with other test suites and an evaluation run, the main
+job's run (8 subjects, 16 trials, 4 trained models) with its synthesized motion and
+``--reference DATA/truth``: CPU 33-45 s (the command and its worker processes together; the
+main process 12-16 s); wall 31.4 s at a 1-minute load average of 2.6, 37-42 s at 3.0-3.4,
+41-73 s at 4.5-6 (the report's 3 processes then get well under 2 cores). An idle 2-core
+machine gives about CPU / 2 = 17-22 s; the 30 s goal was not shown here as a wall time. ``--kinematic-check`` on the demo truth (16 true walks): median stride time error 0.54
 samples, stride length 0.14 cm (goals met); stance time 10.9 samples with FO 85 ms early
 (goal not met: the generator lifts the foot before its labelled FO, README "Accuracy to
 expect"); clearance 13.9 cm (the kinematic path tracks the heel frame's origin, the generator

@@ -115,5 +115,6 @@ def demo(ctx: click.Context, out: Path, workers: int, pipeline: str, force: bool
     click.echo(f"\ndemo finished in {time.perf_counter() - t0:.0f} s:")
     for label, sub in (("synthetic dataset and its truth", "data"), ("run (IK, events, ID, models)", "run"),
                        ("synthesized fatigued motions (.mot + model .osim, open in the OpenSim GUI)", "synthesized"),
-                       ("evaluation (Table I, Table II, figures)", "evaluation"), ("gait report", "report")):
+                       ("evaluation (Table I, Table II, figures)", "evaluation"),
+                       ("gait-analysis report (report.html)", "report")):
         click.echo(f"  {label}: {out / sub}")

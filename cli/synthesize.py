@@ -84,10 +84,13 @@ def synthesize(run_dir: Path, source: str, out: Path, profile: str, progressive:
     refuse_overwriting_inputs(
         {"source motion": src.path, "model": src.model_path, "weight schedule": schedule,
          "tempo stride table": cfg.tempo if cfg.tempo.lower().endswith(".csv") else None},
-        {f"output {p.name}": p for p in outputs_of(out, src.model_path)})
-    osim_model, given = resolve_model(src)
+        {f"output {p.name}": p for p in outputs_of(out, model)})
+    osim_model, _ = resolve_model(src)
     out.parent.mkdir(parents=True, exist_ok=True)
     result = ff.synthesize(src, cfg, osim_model)
+    # the model the motion opens with goes beside it unless the user gave one (a run trial's
+    # own model is copied, so that the folder of synthesized motions is self-contained)
+    given = model
     paths = write_outputs(result, out, src, osim_model, given)
     rec = result.record
     click.echo(f"synthesized motion: {paths['motion']} ({rec['frames_output']} frames, "

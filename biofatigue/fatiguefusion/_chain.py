@@ -664,11 +664,7 @@ class FatigueFusion:
         contact = {f: asm.contact_weight(n, strides[f], cfg.roll_frac) for f in FEET}
         vel = asm.planted_velocity(asm.foot_points(model, motion), rate)
         before = asm.skate(vel, contact, cfg.skate_threshold_m_s)
-        src_contact = {f: asm.contact_weight(len(src.motion), src.stances(f, valid_only=False), cfg.roll_frac)
-                       for f in FEET}
-        src_skate = asm.skate(asm.planted_velocity(asm.foot_points(model, src.motion), rate), src_contact,
-                              cfg.skate_threshold_m_s)
-        out: dict[str, Any] = {"foot_skate_source": src_skate.to_dict(), "foot_skate_before_fix": before.to_dict()}
+        out: dict[str, Any] = {"foot_skate_before_fix": before.to_dict()}
         tx, tz = "pelvis_tx", "pelvis_tz"
         root = src.motion[[tx, tz]].to_numpy(np.float64)
         at_rest = float(np.ptp(root, axis=0).max()) < 0.05

@@ -78,7 +78,7 @@ def _figure(result: GaitParameters, path: Path, condition_column: str) -> None:
             ax.set_title(f"{p}: {conditions[0]} vs {conditions[1]}", fontsize=9)
     fig.tight_layout()
     with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=110, format="png")
+        fig.savefig(tmp, dpi=110, format="png", metadata={"Software": None})
     plt.close(fig)
 
 

@@ -283,7 +283,9 @@ def build_report(run_dir: str | os.PathLike, out: str | os.PathLike,
                         + "<p class=\"muted\">Every statistic in <code>paired_differences_per_subject.csv"
                         "</code>.</p></details>")
         body.append("<h3>Per subject and condition</h3>")
-        show = [c for c in agg.columns if not c.endswith("_CV") and not c.endswith("_SI")]
+        # the counts per foot and of turns are in the CSV (a page's width holds ~18 columns)
+        hide = ("n_strides_left", "n_strides_right", "n_turning_steps")
+        show = [c for c in agg.columns if not c.endswith(("_CV", "_SI")) and c not in hide]
         body.append("<p class=\"muted\">Means (<code>_avg</code>) below; every <code>_CV</code> and "
                     "<code>_SI</code> is in <code>gait_parameters.csv</code>.</p>")
         body.append(H.table(agg[show]))
@@ -296,7 +298,7 @@ def build_report(run_dir: str | os.PathLike, out: str | os.PathLike,
         side_agg = side.aggregates_[[c for c in side.aggregates_.columns if not c.endswith("_SI")]]
         _write_csv(side_agg, out / "gait_parameters_per_side.csv", files)
         body.append("<h3>Per side</h3>")
-        body.append(H.table(side_agg[[c for c in side_agg.columns if not c.endswith("_CV")]]))
+        body.append(H.table(side_agg[[c for c in side_agg.columns if not c.endswith("_CV") and c not in hide]]))
         if "condition" in agg.columns:
             gcols = [c for c in ("visit", "condition") if c in agg.columns]
             avg_cols = [c for c in agg.columns if c.endswith("_avg")]
@@ -306,7 +308,10 @@ def build_report(run_dir: str | os.PathLike, out: str | os.PathLike,
             pc = pc.reset_index()
             _write_csv(pc, out / "gait_parameters_pooled.csv", files)
             body.append("<h3>Pooled (mean and sd over subjects)</h3>")
-            body.append(H.table(pc))
+            shown = pc[[c for c in gcols + ["n_subjects"]]].copy()
+            for c in avg_cols:
+                shown[c] = [f"{H.fmt(m)} +- {H.fmt(v)}" for m, v in zip(pc[c + "_mean"], pc[c + "_std"])]
+            body.append(H.table(shown))
         if "figure" in paths:
             body.append(H.image(paths["figure"], "stride times", "Per-stride times (outliers red) and "
                                 "control-vs-fatigue box plots (gait_parameters.png)."))

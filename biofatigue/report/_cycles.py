@@ -186,6 +186,6 @@ def cycle_figure(table: pd.DataFrame, kind: str, path: Path, subject: str = "all
     fig.subplots_adjust(left=0.07, right=0.99, top=1 - 0.75 / (3.1 * nrow), bottom=0.55 / (3.1 * nrow),
                         hspace=0.5, wspace=0.28)
     with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=80, format="png")
+        fig.savefig(tmp, dpi=80, format="png", metadata={"Software": None})
     plt.close(fig)
     return True

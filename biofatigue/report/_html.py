@@ -47,11 +47,15 @@ details { margin: 0.4em 0 1em; }
   details { display: block; }
   h2 { break-before: page; }
   h2.first { break-before: avoid; }
-  figure, table { break-inside: avoid; }
+  figure { break-inside: avoid; }
+  tr { break-inside: avoid; }
+  table { font-size: 6.5pt; }
+  th { white-space: normal; word-break: break-all; }
+  th, td { padding: 1px 3px; }
   .scroll { overflow: visible; }
   figure img { max-width: 100%; border: none; }
   a { color: inherit; text-decoration: none; }
-  @page { size: A4; margin: 14mm; }
+  @page { size: A4 landscape; margin: 12mm; }
 }
 """
 

@@ -28,7 +28,7 @@ def _plt():
 
 def _save(fig, path: Path, dpi: int = 80) -> None:
     with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=dpi, format="png")
+        fig.savefig(tmp, dpi=dpi, format="png", metadata={"Software": None})
     _plt().close(fig)
 
 

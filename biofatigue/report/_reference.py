@@ -200,5 +200,5 @@ def bland_altman_figure(pairs: pd.DataFrame, stats: pd.DataFrame, path: Path, ti
     fig.suptitle(title, fontsize=10)
     fig.subplots_adjust(left=0.08, right=0.99, top=0.86, bottom=0.13, wspace=0.25)
     with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=90, format="png")
+        fig.savefig(tmp, dpi=90, format="png", metadata={"Software": None})
     plt.close(fig)

@@ -247,6 +247,6 @@ def paired_figure(pooled: pd.DataFrame, per_subject: pd.DataFrame, path, visit: 
     ax.grid(axis="x", alpha=0.3)
     fig.subplots_adjust(left=0.2, right=0.78, top=1 - 0.4 / fig.get_figheight(), bottom=0.6 / fig.get_figheight())
     with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=90, format="png")
+        fig.savefig(tmp, dpi=90, format="png", metadata={"Software": None})
     plt.close(fig)
     return True

@@ -82,10 +82,13 @@ def test_cli_synthesize_a_run_trial(fusion_run, tmp_path, capsys):
         v = syn.data[c].to_numpy()
         if c not in ("pelvis_tx", "pelvis_tz"):  # the root path is the skate fix's
             assert v.min() >= lo - 1e-6 and v.max() <= hi + 1e-6, c
-    # torques and the run's model beside it (the trial's own model: not written again)
+    # torques and the subject's model beside it (the trial's own model, so the folder opens in the GUI)
     torques = read_table(out.with_name("fatigued_torques.sto"))
     assert "knee_angle_r_moment" in torques.data.columns and len(torques.data) == len(syn.data)
-    assert not out.with_name("fatigued_model.osim").exists()
+    from biofatigue.fatiguefusion._source import check_model_coordinates
+
+    beside = load_model(out.with_name("fatigued_model.osim"), imu_frames=False)
+    check_model_coordinates(beside, syn.data.columns, out)
 
 
 def test_same_seed_same_file(fusion_run, tmp_path):

@@ -111,6 +111,6 @@ def make_evaluation(folder: Path) -> Path:
     (folder / "summary.json").write_text(json.dumps({"pairs": 2, "mae_deg": {"mean": 1.21}}))
     fig, ax = plt.subplots(figsize=(3, 2))
     ax.plot([0, 1], [0, 1])
-    fig.savefig(folder / "curves_table_I.png", dpi=50)
+    fig.savefig(folder / "curves_table_I.png", dpi=50, metadata={"Software": None})
     plt.close(fig)
     return folder

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import base64
 import os
 import re
 from pathlib import Path
@@ -54,6 +55,9 @@ def test_page_is_self_contained(built_report):
     assert "<script" not in html.lower() and "<link" not in html.lower()
     srcs = re.findall(r'<img [^>]*src="([^"]+)"', html)
     assert srcs and all(s.startswith("data:image/png;base64,") for s in srcs)
+    for s in srcs:     # real PNGs, and not even their metadata names a web address
+        png = base64.b64decode(s.split(",", 1)[1])
+        assert png[:8] == b"\x89PNG\r\n\x1a\n" and b"://" not in png
     hrefs = re.findall(r'href="([^"]+)"', html)
     assert all(h.startswith("#") for h in hrefs)
     assert "@media print" in html
