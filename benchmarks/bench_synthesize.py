@@ -22,7 +22,7 @@ import numpy as np
 
 
 def _walk(minutes: float, folder: Path) -> Path:
-    from biofatigue.synth import CourseConfig, SynthConfig, generate_dataset
+    from biofatigue.generator import CourseConfig, SynthConfig, generate_dataset
 
     cfg = SynthConfig(subjects=("sub_18",), minutes_per_condition=minutes, visits=("st",), seed=5,
                       course=CourseConfig(straight_length_m=(20.0, 25.0)))

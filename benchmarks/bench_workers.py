@@ -1,6 +1,6 @@
 """Preprocess throughput with --workers 1 vs --workers 2 on the same small synthetic dataset.
 
-Generates a synthetic DUO-GAIT tree once (:func:`biofatigue.synth.generate_dataset`, the
+Generates a synthetic DUO-GAIT tree once (:func:`biofatigue.generator.generate_dataset`, the
 generator behind ``biofatigue dataset synth``), then runs
 ``biofatigue preprocess`` into two fresh run directories, with 1 and with 2 worker processes,
 and reports the wall time, trials/min, frames/s and the speed-up. Goal: >= 1.7x on 2 cores
@@ -57,7 +57,7 @@ def main() -> int:
         data = work / "data"
         if not data.is_dir():
             from biofatigue.consts import DUO_GAIT_SUBJECTS
-            from biofatigue.synth import generate_dataset, preset_config
+            from biofatigue.generator import generate_dataset, preset_config
 
             cfg = preset_config("demo", subjects=DUO_GAIT_SUBJECTS[:args.subjects],
                                 minutes_per_condition=args.minutes, seed=args.seed,

@@ -57,7 +57,7 @@ def synth(out_root: Path, preset: str, n_subjects: int | None, minutes: float | 
     every file. Walks include 180 deg turns; every segment starts with >= 3 s standing still
     in the model's default pose for calibration.
     """
-    from biofatigue.synth import generate_dataset, preset_config
+    from biofatigue.generator import generate_dataset, preset_config
 
     overrides = {
         "subjects": DUO_GAIT_SUBJECTS[:n_subjects] if n_subjects else None,

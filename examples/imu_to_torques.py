@@ -24,7 +24,7 @@ from biofatigue.consts import DEFAULT_JOINT_COORDINATES
 from biofatigue.events import read_strides_csv
 from biofatigue.io import read_table, write_table
 from biofatigue.pipeline import Preprocess
-from biofatigue.synth import SynthConfig, generate_dataset
+from biofatigue.generator import SynthConfig, generate_dataset
 
 
 def main(out_dir: Path, minutes: float = 0.1) -> dict:

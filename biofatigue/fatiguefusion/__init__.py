@@ -1,6 +1,6 @@
 """FatigueFusion motion synthesis: a non-fatigued walk and control variables -> a fatigued walk.
 
-Not to be confused with :mod:`biofatigue.synth`, the generator of synthetic DUO-GAIT datasets.
+Not to be confused with :mod:`biofatigue.generator`, which writes synthetic DUO-GAIT datasets.
 :class:`FatigueFusion` holds a run's trained models and runs the chain (see :mod:`._chain`);
 :func:`load_source` reads the motion it starts from (a run trial or any OpenSim ``.mot``);
 :func:`write_outputs` writes the ``.mot``, the torques, the model and the run record.

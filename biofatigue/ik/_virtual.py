@@ -239,7 +239,7 @@ class VirtualSensorNoise:
     acc_bias_m_s2: float = 0.0  #: constant per sensor and axis
 
 
-#: Levels of the synthetic DUO-GAIT generator's defaults (biofatigue.synth): 0.3 deg white
+#: Levels of the synthetic DUO-GAIT generator's defaults (biofatigue.generator): 0.3 deg white
 #: orientation noise, slow orientation error, 0.4 deg/s gyro noise, 0.3 deg/s gyro bias,
 #: 0.004 g accelerometer noise and 0.005 g bias.
 DEFAULT_NOISE = VirtualSensorNoise(orientation_deg=0.3, orientation_drift_deg=0.3,

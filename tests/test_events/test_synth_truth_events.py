@@ -29,7 +29,7 @@ def tree(tmp_path_factory) -> Path:
     given = os.environ.get("BIOFATIGUE_SYNTH_TREE")
     if given:
         return Path(given)
-    from biofatigue.synth import generate_dataset, preset_config
+    from biofatigue.generator import generate_dataset, preset_config
 
     out = tmp_path_factory.mktemp("synth")
     cfg = preset_config("demo", subjects=("sub_02",), truth_torques=False,

@@ -9,7 +9,7 @@ from fusion_rundir import TINY, run_dir_from_truth, tiny_train_config
 
 @pytest.fixture(scope="session")
 def fusion_data(tmp_path_factory):
-    from biofatigue.synth import generate_dataset
+    from biofatigue.generator import generate_dataset
 
     root = tmp_path_factory.mktemp("fusion") / "data"
     generate_dataset(root, TINY, workers=2)

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from biofatigue.synth import CourseConfig, SynthConfig
+from biofatigue.generator import CourseConfig, SynthConfig
 
 SUBJECTS = ("sub_01", "sub_02", "sub_03")
 TINY = SynthConfig(

@@ -1,4 +1,4 @@
-"""Calibration + thigh-less IK on a synthetic DUO-GAIT raw recording (biofatigue.synth),
+"""Calibration + thigh-less IK on a synthetic DUO-GAIT raw recording (biofatigue.generator),
 scored against that generator's own truth (another gait generator than the FK fixtures)."""
 
 from __future__ import annotations
@@ -24,7 +24,7 @@ def test_synthetic_duo_gait_recording(tmp_path):
     from biofatigue.ik import IKConfig, InverseKinematics
     from biofatigue.io import OrientationTable, read_table, to_radians
     from biofatigue.model import load_model
-    from biofatigue.synth import CourseConfig, generate_dataset, preset_config
+    from biofatigue.generator import CourseConfig, generate_dataset, preset_config
 
     cfg = preset_config("demo", subjects=("sub_02",), minutes_per_condition=0.2,
                         write_transfer_motions=False,

@@ -39,7 +39,7 @@ def truth_run(tmp_path_factory):
     truth, id.sto = OpenSim ID of it, strides = the true ones), as another tool would write it."""
     from biofatigue.dynamics import InverseDynamics
     from biofatigue.io import read_table
-    from biofatigue.synth import generate_dataset, preset_config
+    from biofatigue.generator import generate_dataset, preset_config
 
     base = tmp_path_factory.mktemp("transfer")
     root = base / "data"

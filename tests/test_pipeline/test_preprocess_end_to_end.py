@@ -38,7 +38,7 @@ def _biofatigue(*args: str, timeout: float = 300) -> subprocess.CompletedProcess
 @pytest.fixture(scope="module")
 def dataset(tmp_path_factory) -> Path:
     """1 subject, single-task visit, control segment only, 0.05 min of walking."""
-    from biofatigue.synth import generate_dataset, preset_config
+    from biofatigue.generator import generate_dataset, preset_config
 
     root = tmp_path_factory.mktemp("duo_gait") / "data"
     cfg = preset_config("demo", subjects=("sub_01",), minutes_per_condition=0.05, seed=3,

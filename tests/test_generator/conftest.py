@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from biofatigue.synth import CourseConfig, SynthConfig, generate_dataset
+from biofatigue.generator import CourseConfig, SynthConfig, generate_dataset
 
 TINY = SynthConfig(
     subjects=("sub_01", "sub_02"),

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from biofatigue.synth import load_normative_gait
-from biofatigue.synth._normative_fit import fit_normative_gait
+from biofatigue.generator import load_normative_gait
+from biofatigue.generator._normative_fit import fit_normative_gait
 
 
 def test_shipped_coefficients_match_a_fresh_fit(reference_gait_path):

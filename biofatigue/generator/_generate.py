@@ -24,11 +24,11 @@ from biofatigue.consts import (
 )
 from biofatigue.errors import ValidationError
 from biofatigue.provenance import _json_default, write_json_atomic, write_run_record, write_text_atomic
-from biofatigue.synth._config import SynthConfig
-from biofatigue.synth._fatigue import FatigueProfile, draw_fatigue_profile
-from biofatigue.synth._recording import Motion, add_translation, build_visit_motion
-from biofatigue.synth._sensors import R_EARTH_FROM_GROUND, heading_offset_deg, simulate_sensor
-from biofatigue.synth._subjects import SUBJECT_INFO_COLUMNS, Subject, draw_subject
+from biofatigue.generator._config import SynthConfig
+from biofatigue.generator._fatigue import FatigueProfile, draw_fatigue_profile
+from biofatigue.generator._recording import Motion, add_translation, build_visit_motion
+from biofatigue.generator._sensors import R_EARTH_FROM_GROUND, heading_offset_deg, simulate_sensor
+from biofatigue.generator._subjects import SUBJECT_INFO_COLUMNS, Subject, draw_subject
 
 log = logging.getLogger(__name__)
 
@@ -162,7 +162,7 @@ def _profile_doc(profile: FatigueProfile, sub: str) -> dict[str, Any]:
     return {
         "subject": sub,
         "description": ("Fatigue profile of the fatigued walks (values at full intensity I = 1); "
-                        "see biofatigue.synth.FatigueProfile for every field. Intensity "
+                        "see biofatigue.generator.FatigueProfile for every field. Intensity "
                         "I(tau) = clip((tau - onset) / (1 - onset), 0, 1) ** exponent over the "
                         "fraction tau of the fatigued walk; control walks have I = 0."),
         "profile": profile.to_dict(),
@@ -182,7 +182,7 @@ def _simulate_visit(cfg: SynthConfig, subject: Subject, profile: FatigueProfile,
     shift = d - motion.translation_m
     motion.translation_m = d
     motion.foot_points = {s: p + shift[:, None, :] for s, p in motion.foot_points.items()}
-    from biofatigue.synth._contact import foot_skate
+    from biofatigue.generator._contact import foot_skate
 
     motion.skate = foot_skate(motion.time_s, motion.foot_points, motion.load)
     d_acc = _second_derivative(motion.time_s, d)
@@ -336,7 +336,7 @@ def _generate_subject(cfg_dict: dict[str, Any], sub: str, out_root: str) -> dict
     if cfg.write_transfer_motions:
         # this subject's walks with every other subject's profile (profiles depend on seed and
         # id only, so no other worker's files are needed)
-        from biofatigue.synth._transfer import transfer_motion, write_transfer_table
+        from biofatigue.generator._transfer import transfer_motion, write_transfer_table
 
         for other in cfg.subjects:
             if other == sub:
@@ -508,7 +508,7 @@ def generate_dataset(out_root: str | Path, config: SynthConfig | None = None, *,
         ``out_root``. Same configuration (and seed) -> byte-identical files, whatever the
         number of worker processes.
     """
-    from biofatigue.synth._readme import truth_readme
+    from biofatigue.generator._readme import truth_readme
 
     cfg = config or SynthConfig()
     cfg.validate()
@@ -530,7 +530,7 @@ def generate_dataset(out_root: str | Path, config: SynthConfig | None = None, *,
     write_text_atomic(out / "truth" / "README.md", truth_readme(cfg, summary))
     # provenance: fixed creation stamp so that the tree is byte-identical for one seed
     write_run_record(out / "truth", cfg_dict, cfg.seed, created_utc="not recorded (deterministic output)",
-                     command="biofatigue dataset synth", generator="biofatigue.synth.generate_dataset",
+                     command="biofatigue dataset synth", generator="biofatigue.generator.generate_dataset",
                      wall_time_note="not recorded (deterministic output)")
     after = _file_stamps(out)
     written = {f for f, stamp in after.items() if before.get(f) != stamp}

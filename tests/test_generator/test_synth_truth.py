@@ -10,7 +10,7 @@ import pytest
 
 from biofatigue.consts import PELVIS_TRANSLATIONS
 from biofatigue.io import read_table
-from biofatigue.synth import FatigueProfile, synthesize_transfer
+from biofatigue.generator import FatigueProfile, synthesize_transfer
 
 FS = 128.0
 
@@ -25,7 +25,7 @@ def foot_kinematics(tiny_root):
     .mot and the truth model, independently of the generator's internals)."""
     from biofatigue._opensim import opensim
     from biofatigue.model import frame_kinematics
-    from biofatigue.synth._contact import foot_point_positions, foot_points_in_calcn
+    from biofatigue.generator._contact import foot_point_positions, foot_points_in_calcn
 
     tdir = tiny_root / "truth" / "sub_01"
     mot = read_table(tdir / "st_fatigue_coordinates.mot").data

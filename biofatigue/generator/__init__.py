@@ -7,15 +7,15 @@ Physilog IMUs on the subject-scaled model write the DUO-GAIT raw and interim fil
 (coordinates, events, torques, sensor mounting, fatigue parameters) goes to ``truth/``.
 """
 
-from biofatigue.synth._config import (
+from biofatigue.generator._config import (
     PRESETS, CourseConfig, SensorNoiseConfig, SynthConfig, preset_config,
 )
-from biofatigue.synth._fatigue import FatigueProfile, draw_fatigue_profile
-from biofatigue.synth._generate import generate_dataset
-from biofatigue.synth._normative import NormativeGait, load_normative_gait
-from biofatigue.synth._sensors import R_EARTH_FROM_GROUND
-from biofatigue.synth._subjects import SUBJECT_INFO_COLUMNS, GaitStyle, Subject, draw_subject
-from biofatigue.synth._transfer import synthesize_transfer
+from biofatigue.generator._fatigue import FatigueProfile, draw_fatigue_profile
+from biofatigue.generator._generate import generate_dataset
+from biofatigue.generator._normative import NormativeGait, load_normative_gait
+from biofatigue.generator._sensors import R_EARTH_FROM_GROUND
+from biofatigue.generator._subjects import SUBJECT_INFO_COLUMNS, GaitStyle, Subject, draw_subject
+from biofatigue.generator._transfer import synthesize_transfer
 
 __all__ = [
     "PRESETS",

@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from biofatigue.synth._random import rng_for
+from biofatigue.generator._random import rng_for
 
 
 @dataclass(frozen=True)

@@ -53,7 +53,7 @@ class CourseConfig:
 
 @dataclass(frozen=True)
 class SynthConfig:
-    """Everything :func:`biofatigue.synth.generate_dataset` needs.
+    """Everything :func:`biofatigue.generator.generate_dataset` needs.
 
     Parameters
     ----------

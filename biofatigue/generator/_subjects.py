@@ -10,7 +10,7 @@ import numpy as np
 
 from biofatigue import consts
 from biofatigue.consts import DEFAULT_JOINT_COORDINATES, VISITS
-from biofatigue.synth._random import rng_for
+from biofatigue.generator._random import rng_for
 
 #: columns of DUO-GAIT's ``raw/subject_info.csv``, in order
 SUBJECT_INFO_COLUMNS: tuple[str, ...] = consts.SUBJECT_INFO_COLUMNS + consts.SUBJECT_PHYSIOLOGY_COLUMNS

@@ -11,7 +11,7 @@ import pytest
 from biofatigue.consts import SENSOR_CODES, STRIDE_COLUMNS
 from biofatigue.datasets import read_interim, read_physilog, read_subject_info
 from biofatigue.io import read_table
-from biofatigue.synth import SUBJECT_INFO_COLUMNS
+from biofatigue.generator import SUBJECT_INFO_COLUMNS
 
 GROUP_ROW = ("Time [128 hz],Gyro [128 hz],,,Accel [128 hz],,,Baro [1 hz],,Event [128 hz],"
              "Quaternion [128 hz],,,,")

@@ -25,8 +25,8 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from biofatigue.consts import GRAVITY_M_S2
-from biofatigue.synth._config import SensorNoiseConfig
-from biofatigue.synth._random import rng_for
+from biofatigue.generator._config import SensorNoiseConfig
+from biofatigue.generator._random import rng_for
 
 #: OpenSim ground (y up) -> Physilog Earth frame (z up): +90 deg about x
 R_EARTH_FROM_GROUND = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])

@@ -17,14 +17,14 @@ import numpy as np
 import pandas as pd
 
 from biofatigue.consts import ALL_COORDINATES, DEFAULT_JOINT_COORDINATES, PELVIS_TRANSLATIONS
-from biofatigue.synth._config import SynthConfig
-from biofatigue.synth._contact import (
+from biofatigue.generator._config import SynthConfig
+from biofatigue.generator._contact import (
     FOOT_BODIES, foot_point_positions, foot_points_in_calcn, foot_skate, pelvis_translation,
     stance_load,
 )
-from biofatigue.synth._fatigue import FatigueProfile
-from biofatigue.synth._gait import WalkPlan, plan_walk, sit_to_stand_coordinates, walk_coordinates
-from biofatigue.synth._subjects import Subject
+from biofatigue.generator._fatigue import FatigueProfile
+from biofatigue.generator._gait import WalkPlan, plan_walk, sit_to_stand_coordinates, walk_coordinates
+from biofatigue.generator._subjects import Subject
 
 def _reference_height_cm() -> float:
     from biofatigue.model import REFERENCE_HEIGHT_M

@@ -8,7 +8,7 @@ import json
 
 from click.testing import CliRunner
 
-from biofatigue.synth._generate import GENERATED_FILES, _check_output_folder, generated_files
+from biofatigue.generator._generate import GENERATED_FILES, _check_output_folder, generated_files
 
 
 def _tree(root, listed: bool):

@@ -8,7 +8,7 @@ import pytest
 from click.testing import CliRunner
 
 from biofatigue.errors import ValidationError
-from biofatigue.synth import CourseConfig, SynthConfig, generate_dataset, preset_config
+from biofatigue.generator import CourseConfig, SynthConfig, generate_dataset, preset_config
 
 MICRO = SynthConfig(subjects=("sub_05",), minutes_per_condition=0.05, visits=("st",), seed=3,
                     course=CourseConfig(static_s=3.0, gap_s=0.5, straight_length_m=(4.0, 5.0),

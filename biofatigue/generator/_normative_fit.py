@@ -1,9 +1,9 @@
 """Development step: fit the normative gait cycle (Fourier series) from one real walking trial.
 
-Run once by a developer; the result is ``biofatigue/synth/data/normative_gait.json`` (shipped).
+Run once by a developer; the result is ``biofatigue/generator/data/normative_gait.json`` (shipped).
 The input trial itself is never copied into the project, only the fitted coefficients::
 
-    python -m biofatigue.synth._normative_fit ../shared/reference/gait2354_subject01_walk1_ik.mot
+    python -m biofatigue.generator._normative_fit ../shared/reference/gait2354_subject01_walk1_ik.mot
 
 Method. The trial holds about one cycle of marker-based IK (gait2354 coordinate names, degrees,
 60 Hz). The stride period is the one that minimises the residual of a joint least-squares Fourier
@@ -97,7 +97,7 @@ def fit_normative_gait(mot_path: str | Path, n_harmonics: int = N_HARMONICS) -> 
     return {
         "format": "biofatigue-normative-gait",
         "format_version": 1,
-        "source": ("Fourier fit (biofatigue/synth/_normative_fit.py) of one gait cycle of "
+        "source": ("Fourier fit (biofatigue/generator/_normative_fit.py) of one gait cycle of "
                    "marker-based IK: OpenSim example gait2354_subject01_walk1_ik.mot (60 Hz, "
                    "gait2354 names mapped to Rajagopal names; knee sign flipped; subtalar, "
                    "lumbar extension and rotation offsets and pelvis heading mean removed)"),

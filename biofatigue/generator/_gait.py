@@ -16,11 +16,11 @@ import numpy as np
 from scipy.interpolate import PchipInterpolator
 
 from biofatigue.consts import DEFAULT_JOINT_COORDINATES
-from biofatigue.synth._config import CourseConfig
-from biofatigue.synth._fatigue import FatigueProfile
-from biofatigue.synth._normative import NormativeGait, load_normative_gait
-from biofatigue.synth._random import rng_for
-from biofatigue.synth._subjects import GaitStyle
+from biofatigue.generator._config import CourseConfig
+from biofatigue.generator._fatigue import FatigueProfile
+from biofatigue.generator._normative import NormativeGait, load_normative_gait
+from biofatigue.generator._random import rng_for
+from biofatigue.generator._subjects import GaitStyle
 
 _MAX_STRIDES = 4000
 #: turning strides: stride-time multiplier and hip/knee cyclic-amplitude multiplier

@@ -11,9 +11,9 @@ import pandas as pd
 
 from biofatigue.consts import DEFAULT_MOTION_COORDINATES
 from biofatigue.errors import ValidationError
-from biofatigue.synth._config import SynthConfig
-from biofatigue.synth._fatigue import FatigueProfile
-from biofatigue.synth._subjects import Subject
+from biofatigue.generator._config import SynthConfig
+from biofatigue.generator._fatigue import FatigueProfile
+from biofatigue.generator._subjects import Subject
 
 
 def _read_json(path: Path) -> dict:
@@ -82,8 +82,8 @@ def transfer_motion(cfg: SynthConfig, subject: Subject, profile: FatigueProfile,
     (``{"right": table, "left": table}``, DUO-GAIT columns, samples counted from the motion's
     first frame), returned as ``(motion, strides)``.
     """
-    from biofatigue.synth._generate import TRUTH_DECIMALS, smooth_translation, stride_table
-    from biofatigue.synth._recording import add_translation, build_visit_motion, slice_motion
+    from biofatigue.generator._generate import TRUTH_DECIMALS, smooth_translation, stride_table
+    from biofatigue.generator._recording import add_translation, build_visit_motion, slice_motion
 
     motion = build_visit_motion(cfg, subject, profile, visit)
     seg = next(s for s in motion.segments if s.name == "fatigue")
@@ -112,4 +112,4 @@ def write_transfer_table(path: Path, df: pd.DataFrame, a: str, b: str, visit: st
 
     return write_table(path, df, in_degrees=True, metadata={"DataRate": f"{fs:g}"},
                        header=(f"Synthetic ground truth: {a}'s fatigued walk ({visit}) with "
-                               f"{b}'s fatigue profile (biofatigue.synth.synthesize_transfer)"))
+                               f"{b}'s fatigue profile (biofatigue.generator.synthesize_transfer)"))
