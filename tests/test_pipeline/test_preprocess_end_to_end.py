@@ -284,3 +284,23 @@ def test_single_trial_commands(dataset, run_dir, tmp_path, capsys):
                      "--model", str(trial / "model.osim"), "--calibration-window", window, *bad])
         assert code == 2 and message in capsys.readouterr().err
         assert not (tmp_path / "ik3.mot").exists()
+
+
+@pytest.mark.parametrize("seed", [1, 2])
+def test_killed_at_a_random_moment_resumes_to_identical_bytes(dataset, run_dir, tmp_path, seed):
+    """SIGKILL at a seeded random moment of a fresh run, then a rerun: the outputs are byte for
+    byte those of the uninterrupted run (run records aside), and no temporary file is left."""
+    out = tmp_path / "run"
+    delay = float(np.random.default_rng(seed).uniform(0.5, 8.0))
+    proc = subprocess.Popen([str(BIN), "-q", "preprocess", str(dataset), "--out", str(out)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    try:
+        proc.wait(timeout=delay)
+    except subprocess.TimeoutExpired:
+        proc.send_signal(signal.SIGKILL)
+        proc.wait()
+    done = _biofatigue("preprocess", str(dataset), "--out", str(out))
+    assert done.returncode == 0, done.stdout + done.stderr
+    assert _bytes(out / TRIAL) == _bytes(run_dir / TRIAL)
+    left = [p for p in (out / TRIAL).rglob("*") if p.name.startswith(".") or p.name.endswith(".tmp")]
+    assert not left, left
