@@ -36,6 +36,12 @@ def evaluate(run_dir: Path, truth: Path | None, out: Path | None, seeds: str, vi
         seed_list = tuple(int(s) for s in seeds.split(",") if s.strip())
     except ValueError:
         raise ValidationError("seeds must be integers", column="--seeds", expected="0,1,2", actual=seeds) from None
+    if not seed_list or min(seed_list) < 0 or len(set(seed_list)) != len(seed_list):
+        raise ValidationError("seeds must be distinct integers >= 0", column="--seeds", expected="0,1,2",
+                              actual=seeds)
+    if max_stances < 1:
+        raise ValidationError("at least one source stance per subject", column="--max-stances",
+                              expected=">= 1", actual=max_stances)
     result = run_evaluation(run_dir, truth, out, EvaluationConfig(seeds=seed_list, visit=visit,
                                                                   max_stances_per_subject=max_stances),
                             device=device)

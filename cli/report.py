@@ -25,7 +25,8 @@ import click
               help="Ground truth of a synthetic dataset (default: <dataset_root>/truth from run.json).")
 @click.option("--capacity-trial", default=None, metavar="SUBJECT/VISIT_CONDITION",
               help="Trial whose torques drive the 3CC-lambda capacity curves (default: first control).")
-@click.option("--workers", type=int, default=2, show_default=True, help="Processes reading the trials.")
+@click.option("--workers", type=click.IntRange(min=1, max=64), default=2, show_default=True,
+              help="Processes reading the trials.")
 def report(run_dir: Path, out: Path | None, no_figure: bool, references: tuple[str, ...],
            synthesized: Path | None, evaluation: Path | None, truth: Path | None,
            capacity_trial: str | None, workers: int) -> None:

@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import click
+import numpy as np
 
 
 @click.command("synthesize")
@@ -65,6 +66,13 @@ def synthesize(run_dir: Path, source: str, out: Path, profile: str, progressive:
                                           parse_profiles, resolve_model, write_outputs)
     from biofatigue.provenance import refuse_overwriting_inputs
 
+    for option, value, lo, hi, unit in (("--mass-kg", mass_kg, 10.0, 300.0, "kg"),
+                                        ("--height-cm", height_cm, 50.0, 250.0, "cm")):
+        if value is not None and not (np.isfinite(value) and lo <= value <= hi):
+            raise ValidationError("body size out of range", column=option, expected=f"{lo:g}..{hi:g} {unit}",
+                                  actual=value)
+    if seed < 0:
+        raise ValidationError("the seed must be >= 0", column="--seed", expected=">= 0", actual=seed)
     if out.suffix.lower() != ".mot":
         raise ValidationError("the synthesized motion must be a .mot file", path=out, expected=".mot",
                               actual=out.suffix or "no suffix")
@@ -72,7 +80,7 @@ def synthesize(run_dir: Path, source: str, out: Path, profile: str, progressive:
         raise click.UsageError("--progressive and --schedule exclude each other")
     cfg = SynthesisConfig(profiles=parse_profiles(profile), progressive=progressive,
                           schedule=str(schedule) if schedule else None, tempo=tempo,
-                          intensity=intensity, use_fusion_ae=not no_fusion_ae,
+                          intensity=intensity if np.isfinite(intensity) else -1.0, use_fusion_ae=not no_fusion_ae,
                           use_intensity=not no_intensity, use_tempo=not no_tempo, mode=mode, z=z,
                           seed=seed, foot_skate_fix=not no_skate_fix)
     ff = FatigueFusion(run_dir, device=device)

@@ -344,11 +344,15 @@ CASES = [
     _option(["train", "{d}/run"], "--threads", "-1", _valid_inputs),
     _option(["models", "transfer", "{d}/run"], "--max-stances", "0", _valid_inputs),
     _option(["preprocess", "{d}/run", "--out", "{d}/out"], "--workers", "0", _valid_inputs),
-    # (evaluate's message names its parameter, max_stances_per_subject: cli/evaluate.py is
-    # another team's; the case still checks status 2, one line and nothing changed)
-    Case("evaluate --max-stances 0", _option(["evaluate", "{d}/run"], "--max-stances", "0",
-                                             _valid_inputs).setup, "max_stances"),
+    _option(["evaluate", "{d}/run"], "--max-stances", "0", _valid_inputs),
+    _option(["evaluate", "{d}/run"], "--seeds", "0,x", _valid_inputs),
+    _option(["evaluate", "{d}/run"], "--seeds", "-1", _valid_inputs),
+    *(_option(["synthesize", "{d}/run", "{d}/m.mot", "--profile", "sub_02", "--out", "{d}/x.mot"], opt, val,
+              _valid_inputs)
+      for opt, val in (("--intensity", "1.5"), ("--intensity", "nan"), ("--mass-kg", "1e9"),
+                       ("--height-cm", "nan"), ("--seed", "-1"))),
     _option(["demo"], "--workers", "0"),
+    _option(["report", "{d}/run"], "--workers", "0", _valid_inputs),
     _option(["dataset", "synth", "{d}/syn"], "--minutes", "0"),
     _option(["dataset", "synth", "{d}/syn"], "--subjects", "99"),
 ]
