@@ -130,7 +130,8 @@ def true_stances(motion: Path, strides: Path, frames_per_stance: int) -> np.ndar
 
 
 def truth_root_of(run_dir: Path) -> Path:
-    from biofatigue.learn._transfer_check import truth_root_of as _root
+    """``<dataset_root>/truth`` of the tree a run was preprocessed from (its ``run.json``)."""
+    from biofatigue.learn import truth_root_of as _root
 
     return _root(run_dir)
 

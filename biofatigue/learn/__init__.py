@@ -20,7 +20,7 @@ from biofatigue.learn._mirror import mirror
 from biofatigue.learn._models import (CVAEModel, FusionAEModel, SurrogateModel, TrainedModel,
                                       linear_schedule, load_model)
 from biofatigue.learn._pipeline import closest_label, train_models
-from biofatigue.learn._transfer_check import evaluate_transfer
+from biofatigue.learn._transfer_check import evaluate_transfer, truth_root_of
 
 __all__ = [
     "MODEL_NAMES", "CVAEConfig", "DataConfig", "FusionAEConfig", "LearnConfig", "SurrogateConfig",
@@ -31,5 +31,5 @@ __all__ = [
     "Normalizer", "Pairs", "Split", "StanceSet", "cvae_pairs", "cvae_split", "fatigue_profile", "load_run",
     "save_fatigue_profile", "stance_split", "surrogate_split",
     "CVAEModel", "FusionAEModel", "SurrogateModel", "TrainedModel", "linear_schedule", "load_model",
-    "save_model", "verify_folder", "train_models", "evaluate_transfer", "closest_label",
+    "save_model", "verify_folder", "train_models", "evaluate_transfer", "truth_root_of", "closest_label",
 ]
