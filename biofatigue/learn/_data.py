@@ -296,7 +296,7 @@ def _trial_dirs(run_dir: Path) -> list[tuple[str, str, str, Path]]:
     return out
 
 
-def _subject_sizes(run_dir: Path) -> dict[str, tuple[float, float]]:
+def subject_sizes(run_dir: Path) -> dict[str, tuple[float, float]]:
     """(mass kg, height m) per subject from ``RUN_DIR/subjects.csv`` (``subject, height_cm,
     mass_kg``; a missing height is NaN); {} if the file is absent."""
     path = run_dir / "subjects.csv"
@@ -351,7 +351,7 @@ def load_run(run_dir: str | Path, cfg: DataConfig | None = None, *,
         raise ValidationError("run directory not found", path=run_dir)
     qs, ts, accs, rows, skipped = [], [], [], [], []
     n_q, n_t = len(Q_COLUMNS), len(T_COLUMNS)
-    sizes = _subject_sizes(run_dir)
+    sizes = subject_sizes(run_dir)
     for subject, visit, condition, trial_dir in _trial_dirs(run_dir):
         needed = [trial_dir / "ik.mot"] + ([trial_dir / "id.sto"] if torques else [])
         has_strides = (trial_dir / "strides.csv").is_file() or any(

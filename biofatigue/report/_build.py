@@ -69,7 +69,7 @@ class Report:
 def _cycles_job(trial_dir: str, strides: pd.DataFrame, mass: float,
                 capacity_level: float | None = None) -> tuple[dict, pd.DataFrame | None]:
     """Gait cycles of one trial and, with ``capacity_level``, its 3CC-lambda curves (one read)."""
-    from biofatigue.learn._data import Q_COLUMNS, T_COLUMNS, read_trial
+    from biofatigue.learn import Q_COLUMNS, T_COLUMNS, read_trial
     from biofatigue.report._cycles import cycles_from_motion
     from biofatigue.report._learned import capacity_curves
 
@@ -142,7 +142,7 @@ def build_report(run_dir: str | os.PathLike, out: str | os.PathLike,
     -------
     Report
     """
-    from biofatigue.learn._data import _subject_sizes
+    from biofatigue.learn import subject_sizes as _subject_sizes
     from biofatigue.parameters import (GaitParameters, GaitParametersConfig, collect_run_strides,
                                        write_gait_report)
     from biofatigue.report import _cycles, _learned, _reference, _run, _stats

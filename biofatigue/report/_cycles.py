@@ -50,7 +50,7 @@ def trial_cycles(trial_dir: str | Path, strides: pd.DataFrame, mass_kg: float = 
         ``angles`` (n, 101, len(ANGLES)) degrees, ``moments`` (n, 101, len(MOMENTS)) N m/kg
         (or N m), ``foot`` (n,), ``fo_percent`` (n,), ``per_kg`` (bool).
     """
-    from biofatigue.learn._data import Q_COLUMNS, T_COLUMNS, read_trial
+    from biofatigue.learn import Q_COLUMNS, T_COLUMNS, read_trial
 
     q, tau, time_s = read_trial(Path(trial_dir))
     return cycles_from_motion(time_s, pd.DataFrame(q, columns=list(Q_COLUMNS)),

@@ -187,10 +187,10 @@ def capacity_curves(trial_dir: Path, mass_kg: float, level: float = 0.2, *,
     Every frame, the 3CC integrated with the fixed-step RK4 of :class:`OdeConfig`
     (``method="rk4"``: within 1e-4 of the LSODA reference in MF, a fraction of its time).
     Columns: ``time_s``, then one per joint torque column. ``trial``: the trial as
-    :func:`biofatigue.learn._data.read_trial` returned it (read if None).
+    :func:`biofatigue.learn.read_trial` returned it (read if None).
     """
     from biofatigue.intensity import IntensityConfig, OdeConfig, simulate
-    from biofatigue.learn._data import T_COLUMNS, read_trial
+    from biofatigue.learn import T_COLUMNS, read_trial
 
     _, tau, time_s = trial if trial is not None else read_trial(trial_dir)
     df = pd.DataFrame(tau, index=pd.Index(time_s, name="time"), columns=list(T_COLUMNS))
