@@ -20,7 +20,7 @@ from biofatigue.generator import CourseConfig, SynthConfig
 SUBJECTS = ("sub_01", "sub_02", "sub_03")
 TINY = SynthConfig(
     subjects=SUBJECTS,
-    minutes_per_condition=0.25,
+    minutes_per_condition=0.2,
     visits=("st",),
     seed=11,
     course=CourseConfig(static_s=3.0, gap_s=1.0, straight_length_m=(8.0, 10.0), sit_to_stand_s=1.5,

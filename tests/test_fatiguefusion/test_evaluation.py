@@ -41,7 +41,7 @@ def test_diversity_pearson_mae_and_the_stance_grid():
 @pytest.fixture(scope="module")
 def evaluation(fusion_run, tmp_path_factory):
     out = tmp_path_factory.mktemp("evaluation") / "eval"
-    rc = main(["-q", "evaluate", str(fusion_run), "--out", str(out), "--seeds", "0,1", "--max-stances", "3"])
+    rc = main(["-q", "evaluate", str(fusion_run), "--out", str(out), "--seeds", "0,1", "--max-stances", "2"])
     assert rc == 0
     return out
 

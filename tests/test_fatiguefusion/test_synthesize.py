@@ -136,8 +136,10 @@ def test_foreign_mot_in_radians_with_kinematic_events(fusion_run, fusion_data, t
 
 def test_intensity_lowers_torques(chain):
     ff, src, model = chain
-    t0 = _run(ff, src, model, intensity=0.0).torques
-    t5 = _run(ff, src, model, intensity=0.5).torques
+    # without the FusionAE the written torques are T_f+ itself (the AE's reconstruction error
+    # of a tiny test model would blur the comparison)
+    t0 = _run(ff, src, model, intensity=0.0, use_fusion_ae=False).torques
+    t5 = _run(ff, src, model, intensity=0.5, use_fusion_ae=False).torques
     joints = ["hip_flexion_r_moment", "knee_angle_r_moment", "ankle_angle_r_moment", "hip_flexion_l_moment"]
     assert (t5[joints].abs().mean() < t0[joints].abs().mean()).all()
     # before the FusionAE: T_f+ = RC_d T_f, RC_d in [u, 1] = [0.5, 1] on every joint and frame

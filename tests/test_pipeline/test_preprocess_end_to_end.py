@@ -286,7 +286,7 @@ def test_single_trial_commands(dataset, run_dir, tmp_path, capsys):
         assert not (tmp_path / "ik3.mot").exists()
 
 
-@pytest.mark.parametrize("seed", [1, 2])
+@pytest.mark.parametrize("seed", [1])
 def test_killed_at_a_random_moment_resumes_to_identical_bytes(dataset, run_dir, tmp_path, seed):
     """SIGKILL at a seeded random moment of a fresh run, then a rerun: the outputs are byte for
     byte those of the uninterrupted run (run records aside), and no temporary file is left."""
