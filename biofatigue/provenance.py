@@ -140,6 +140,17 @@ def sha256_file(path: str | os.PathLike, chunk_bytes: int = 1 << 20) -> str:
     return h.hexdigest()
 
 
+def same_file(a: str | os.PathLike, b: str | os.PathLike) -> bool:
+    """True when two paths name one file: the same path, a symbolic link to it or a hard link."""
+    a, b = Path(a), Path(b)
+    try:
+        if a.resolve() == b.resolve():
+            return True
+        return a.exists() and b.exists() and os.path.samefile(a, b)
+    except OSError:
+        return False
+
+
 def refuse_overwriting_inputs(inputs: dict[str, str | os.PathLike | None],
                               outputs: dict[str, str | os.PathLike | None]) -> None:
     """Stop before any work when an output would write over an input.
@@ -158,14 +169,6 @@ def refuse_overwriting_inputs(inputs: dict[str, str | os.PathLike | None],
     """
     from biofatigue.errors import ValidationError
 
-    def same(a: Path, b: Path) -> bool:
-        try:
-            if a.resolve() == b.resolve():
-                return True
-            return a.exists() and b.exists() and os.path.samefile(a, b)
-        except OSError:
-            return False
-
     for what_out, out in outputs.items():
         if out is None:
             continue
@@ -174,6 +177,6 @@ def refuse_overwriting_inputs(inputs: dict[str, str | os.PathLike | None],
             if inp is None:
                 continue
             i = Path(inp)
-            if same(o, i):
+            if same_file(o, i):
                 raise ValidationError(f"the {what_out} would write over the {what_in}", path=o,
                                       expected=f"an output path other than {i}", actual=str(o))

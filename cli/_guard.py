@@ -16,6 +16,7 @@ from pathlib import Path
 
 from biofatigue.consts import SENSOR_CODES
 from biofatigue.errors import ValidationError
+from biofatigue.provenance import same_file
 
 PathOrNone = str | os.PathLike | None
 
@@ -54,13 +55,7 @@ def with_records(outputs: Mapping[str, PathOrNone]) -> dict[str, PathOrNone]:
     return out
 
 
-def _same(a: Path, b: Path) -> bool:
-    try:
-        if a.resolve() == b.resolve():
-            return True
-        return a.exists() and b.exists() and os.path.samefile(a, b)
-    except OSError:
-        return False
+_same = same_file
 
 
 def refuse_overwrites(inputs: Mapping[str, PathOrNone], outputs: Mapping[str, PathOrNone],

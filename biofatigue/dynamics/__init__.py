@@ -12,6 +12,7 @@ from biofatigue.dynamics._base_acceleration import body_origin_acceleration, imu
 from biofatigue.dynamics._inverse_dynamics import (
     NO_EXTERNAL_LOADS_NOTE,
     InverseDynamics,
+    angle_unit,
     InverseDynamicsConfig,
     external_loads_info,
     lowpass,
@@ -22,6 +23,7 @@ from biofatigue.dynamics.base import BaseInverseDynamics
 
 __all__ = [
     "BaseInverseDynamics",
+    "angle_unit",
     "InverseDynamics",
     "InverseDynamicsConfig",
     "NO_EXTERNAL_LOADS_NOTE",

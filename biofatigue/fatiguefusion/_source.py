@@ -90,19 +90,10 @@ class SourceMotion:
 def _read_motion(path: Path, in_degrees: bool | None) -> pd.DataFrame:
     from biofatigue.io import read_table
 
+    from biofatigue.dynamics import angle_unit
+
     table = read_table(path)
-    flag = table.in_degrees
-    if flag is None:
-        if in_degrees is None:
-            raise ValidationError("the motion's header does not say whether angles are in degrees",
-                                  path=path, column="inDegrees",
-                                  expected="inDegrees=yes|no in the header, or --in-degrees yes|no",
-                                  actual="absent")
-        flag = bool(in_degrees)
-    elif in_degrees is not None and bool(in_degrees) != flag:
-        raise ValidationError("--in-degrees contradicts the motion's header", path=path,
-                              column="inDegrees", expected=f"inDegrees={'yes' if flag else 'no'}",
-                              actual=f"--in-degrees {'yes' if in_degrees else 'no'}")
+    flag = angle_unit(table.in_degrees, in_degrees, path)  # the header's flag or the user's, never a guess
     data = table.data.copy()
     missing = [c for c in Q_COLUMNS if c not in data.columns]
     if missing:
