@@ -202,7 +202,7 @@ class _Subject:
         """FD(T'_nf) on the held-out stances (the residual mode's reference)."""
         if use_ae not in self._own:
             t = self.ff.fuse([self.t_nf[self.rows]], np.ones(1), use_ae)
-            self._own[use_ae] = self.ff.forward_dynamics(t, self.sub, self.src)
+            self._own[use_ae] = self.ff.forward_dynamics(t, self.sub.duration_s, self.src)
         return self._own[use_ae]
 
     def run(self, jobs: list[tuple[str | None, int, float, bool, float]]) -> list[dict[str, np.ndarray]]:
@@ -214,9 +214,7 @@ class _Subject:
         if with_ae.any():  # the FusionAE (one input: its reconstruction) on every job that has it
             t[with_ae] = self.ff.fuse([t[with_ae]], np.ones(1), True)
         d = np.concatenate([self.sub.duration_s * ratio for *_, ratio in jobs])
-        big = StanceBatch(np.zeros((len(t), 1, 1)), np.zeros((len(t), 1, 1)), ["right"] * len(t),
-                          [(0, 1)] * len(t), np.zeros(len(t)), d)
-        q_f = self.ff.forward_dynamics(t, big, self.src, d)
+        q_f = self.ff.forward_dynamics(t, d, self.src)
         out = []
         for k, (_, _, _, ae, _) in enumerate(jobs):
             q = q_f[k * n:(k + 1) * n]
@@ -253,7 +251,7 @@ def evaluate(run_dir: str | Path, truth_root: str | Path | None = None, out_dir:
     dict
         ``{"table_I": DataFrame, "table_II": DataFrame, "summary": dict, "paths": dict}``.
     """
-    from biofatigue.learn import DataConfig, evaluation_stances, load_run
+    from biofatigue.learn import evaluation_stances, load_run
     from biofatigue.progress import progress
 
     cfg = config or EvaluationConfig()
@@ -263,9 +261,7 @@ def evaluate(run_dir: str | Path, truth_root: str | Path | None = None, out_dir:
     out = Path(out_dir) if out_dir is not None else run_dir / "evaluation"
     ff = FatigueFusion(run_dir, device=device)
     cvae = ff.models["cvae"]
-    fields = {f.name for f in dataclasses.fields(DataConfig)}
-    data_cfg = dataclasses.replace(DataConfig(), **{k: v for k, v in cvae.config.get("data", {}).items()
-                                                     if k in fields})
+    data_cfg = cvae.data_config
     if data_cfg.foot != "right":
         raise ValidationError("the evaluation takes the CVAE's right-foot stances", path=run_dir / "models" / "cvae",
                               column="data.foot", expected="right", actual=data_cfg.foot)

@@ -236,11 +236,3 @@ def contact_weight(n_frames: int, stances: list[tuple[int, int]], roll_frac: flo
         if b2 > a2:
             w[a2:b2] = np.maximum(w[a2:b2], taper(b - a, roll_frac)[a2 - a:b2 - a])
     return w
-
-
-def contact_mask(n_frames: int, stances: list[tuple[int, int]]) -> np.ndarray:
-    """(T,) True on the frames of the given [start, stop) intervals."""
-    m = np.zeros(n_frames, dtype=bool)
-    for a, b in stances:
-        m[max(a, 0):min(b, n_frames)] = True
-    return m

@@ -22,7 +22,6 @@ chain does (the reproduction). Both are measured side by side in ``biofatigue ev
 from __future__ import annotations
 
 import dataclasses
-import json
 import logging
 import time
 from dataclasses import dataclass, field
@@ -230,7 +229,7 @@ class StanceBatch:
     def mirrored(self) -> np.ndarray:
         return np.array([f == "left" for f in self.foot])
 
-    def mid_time_fraction(self, n_frames: int) -> np.ndarray:
+    def mid_time_fraction(self) -> np.ndarray:
         """Stance middles as a fraction of the walking span (first IC .. last FO)."""
         starts = np.array([a for a, _ in self.spans], float)
         stops = np.array([b for _, b in self.spans], float)
@@ -298,6 +297,8 @@ class FatigueFusion:
         self.models = {n: load_model(folder / n, n, device) for n in MODEL_NAMES}
         self.models_sha256 = {n: _manifest_sha(folder / n) for n in MODEL_NAMES}
         self.frames_per_stance = int(self.models["cvae"].shapes["n_frames"])
+        #: the surrogates' data settings (stance grid, heading canonicalisation) as trained
+        self.data_config = self.models["id"].data_config
         for n in ("id", "fd", "fusion_ae"):
             if int(self.models[n].shapes["n_frames"]) != self.frames_per_stance:
                 raise ValidationError("the models disagree on the stance grid", path=folder / n,
@@ -319,35 +320,29 @@ class FatigueFusion:
 
     # -- steps -----------------------------------------------------------------------------
     def encode(self, src: SourceMotion) -> StanceBatch:
-        """Fatigue Tempo encode of every valid stance of both feet, in the models' form."""
-        from biofatigue.learn import A_COLUMNS, canonical_heading, encode_stances, mirror, turn_ground_vectors
+        """Fatigue Tempo encode of every valid stance of both feet, in the models' form: as the
+        training assembled them (the surrogates' data settings; left stances mirrored into the
+        right-foot form the CVAE was trained on)."""
+        from biofatigue.learn import stances_in_model_form
 
-        q_all, a_all = src.q(), src.accelerations
-        frame = pd.DataFrame(np.hstack([q_all, a_all]), columns=list(Q_COLUMNS + A_COLUMNS))
         qs, acs, feet, spans, heads = [], [], [], [], []
-        nq = len(Q_COLUMNS)
         for foot in FEET:
             stances = src.stances(foot)
             if not stances:
                 continue
-            enc = encode_stances(frame, stances, self.frames_per_stance)
-            for k, span in enumerate(stances):
-                q, _, h = canonical_heading(enc[k, :, :nq], Q_COLUMNS)
-                a = enc[k, :, nq:].copy()
-                a[:, :3] = turn_ground_vectors(a[:, :3], h)
-                if foot == "left":
-                    q, a = mirror(q, Q_COLUMNS), mirror(a, A_COLUMNS)
-                qs.append(q)
-                acs.append(a)
-                feet.append(foot)
-                spans.append(span)
-                heads.append(h)
+            q, _, a, h = stances_in_model_form(src.q(), None, src.accelerations, stances, self.data_config,
+                                               mirrored=foot == "left")
+            qs.append(q)
+            acs.append(a)
+            feet += [foot] * len(stances)
+            spans += stances
+            heads.append(np.deg2rad(np.nan_to_num(h, nan=0.0)))
         if not qs:
             raise ValidationError("no stance detected in the motion", path=src.path, column="strides",
                                   expected="at least one valid [IC, FO) stance", actual=0)
         rate = src.sampling_rate_hz
         dur = np.array([(b - a) / rate for a, b in spans])
-        return StanceBatch(np.stack(qs), np.stack(acs), feet, spans, np.array(heads), dur)
+        return StanceBatch(np.concatenate(qs), np.concatenate(acs), feet, spans, np.concatenate(heads), dur)
 
     def _size(self, src: SourceMotion) -> dict[str, float]:
         return {"body_mass_kg": src.mass_kg, "body_height_m": src.height_m}
@@ -443,15 +438,13 @@ class FatigueFusion:
             return ae.fuse(inputs, w).astype(np.float64)
         return ae.fuse_dynamic(inputs, w).astype(np.float64)
 
-    def forward_dynamics(self, t: np.ndarray, batch: StanceBatch, src: SourceMotion,
-                         duration_s: np.ndarray | None = None) -> np.ndarray:
-        """Surrogate FD: (N, G, 18) Q' (``duration_s``: the stances' durations under the target
-        tempo; default the source's)."""
+    def forward_dynamics(self, t: np.ndarray, duration_s: np.ndarray, src: SourceMotion) -> np.ndarray:
+        """Surrogate FD: (N, G, 18) Q' of (N, G, 15) torques; ``duration_s`` (N,): the stances'
+        durations under the target tempo."""
         fd = self.models["fd"]
         cols = fd.input_columns
         x = t[:, :, [T_COLUMNS.index(c) for c in cols]]
-        d = batch.duration_s if duration_s is None else duration_s
-        q = fd.predict(x, d, **self._size(src)).astype(np.float64)
+        q = fd.predict(x, duration_s, **self._size(src)).astype(np.float64)
         return q[:, :, [list(fd.output_columns).index(c) for c in Q_COLUMNS]]
 
     def stance_weights(self, batch: StanceBatch, src: SourceMotion, cfg: SynthesisConfig) -> np.ndarray:
@@ -462,7 +455,7 @@ class FatigueFusion:
             w = np.column_stack([np.interp(mids, t_sched, w_sched[:, j]) for j in range(w_sched.shape[1])])
             return w / w.sum(axis=1, keepdims=True)
         if cfg.progressive:
-            p = batch.mid_time_fraction(len(src.motion))
+            p = batch.mid_time_fraction()
             return np.column_stack([1.0 - p, p[:, None] * cfg.weights[None, :]])
         return cfg.weights
 
@@ -482,12 +475,12 @@ class FatigueFusion:
         w = self.stance_weights(batch, src, cfg)
         inputs = ([t_nf] + t_fp) if np.ndim(w) == 2 else t_fp
         t_fused = self.fuse(inputs, w, cfg.use_fusion_ae)
-        q_f = self.forward_dynamics(t_fused, batch, src, batch.duration_s * tempo_ratio)
+        q_f = self.forward_dynamics(t_fused, batch.duration_s * tempo_ratio, src)
         out = {"t_nf": t_nf, "t_f": t_f, "t_f_plus": t_fp, "t": t_fused, "q_f": q_f, "weights": w,
                "intensity": info, "tempo_ratio": float(tempo_ratio)}
         if cfg.mode == "residual":
             t_own = self.fuse([t_nf], np.ones(1), cfg.use_fusion_ae)
-            out["q_nf_hat"] = self.forward_dynamics(t_own, batch, src)
+            out["q_nf_hat"] = self.forward_dynamics(t_own, batch.duration_s, src)
         return out
 
     def stance_change(self, batch: StanceBatch, chain: dict[str, Any], cfg: SynthesisConfig) -> np.ndarray:
@@ -748,14 +741,10 @@ def write_outputs(result: SynthesisResult, out: Path, src: SourceMotion, model: 
 
     out = Path(out)
     motion = result.motion.copy()
-    in_degrees = True
-    from biofatigue.io import read_table
-
-    src_table = read_table(src.path)
-    if src_table.in_degrees is False:
+    in_degrees = src.file_in_degrees
+    if not in_degrees:  # the source's unit
         rot = [c for c in motion.columns if c not in consts.NOT_CONVERTED_TO_DEGREES]
         motion[rot] = np.deg2rad(motion[rot].to_numpy())
-        in_degrees = False
     motion = motion.round(8) + 0.0
     header = (f"biofatigue synthesize: fatigued motion from {src.label} "
               f"(profiles {', '.join(f'{p} {w:g}' for p, w in result.record['control_variables']['profiles'].items())})")
@@ -780,7 +769,3 @@ def outputs_of(out: Path, model_given: Path | None) -> list[Path]:
     if model_given is None:
         files.append(out.with_name(out.stem + "_model.osim"))
     return files
-
-
-def record_json(result: SynthesisResult) -> str:
-    return json.dumps(result.record, indent=1, default=str)

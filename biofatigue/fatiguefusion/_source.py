@@ -50,6 +50,8 @@ class SourceMotion:
         (T, len(consts.ACCELERATION_COLUMNS)) generalized accelerations the surrogate ID takes.
     notes
         What was derived and how (written to the run record).
+    file_in_degrees
+        The unit of the file's angles (header or ``--in-degrees``); the output keeps it.
     """
 
     motion: pd.DataFrame
@@ -61,6 +63,8 @@ class SourceMotion:
     accelerations: np.ndarray
     label: str = ""
     notes: list[str] = field(default_factory=list)
+    #: whether the source file's angles are in degrees (the output is written in the same unit)
+    file_in_degrees: bool = True
 
     @property
     def time_s(self) -> np.ndarray:
@@ -87,7 +91,8 @@ class SourceMotion:
         return stances
 
 
-def _read_motion(path: Path, in_degrees: bool | None) -> pd.DataFrame:
+def _read_motion(path: Path, in_degrees: bool | None) -> tuple[pd.DataFrame, bool]:
+    """The motion in degrees (rotations) and m, and whether the file itself is in degrees."""
     from biofatigue.io import read_table
 
     from biofatigue.dynamics import angle_unit
@@ -116,7 +121,7 @@ def _read_motion(path: Path, in_degrees: bool | None) -> pd.DataFrame:
     if not flag:  # radians -> degrees for the rotational coordinates
         rot = [c for c in data.columns if c not in consts.NOT_CONVERTED_TO_DEGREES]
         data[rot] = np.rad2deg(data[rot].to_numpy())
-    return data
+    return data, flag
 
 
 def _accelerations_from_motion(motion: pd.DataFrame, path: Path) -> np.ndarray:
@@ -228,7 +233,7 @@ def load_source(source: str | Path, *, run_dir: str | Path | None = None, model:
         ik = src / "ik.mot"
         if not ik.is_file():
             raise ValidationError("the trial folder has no ik.mot", path=ik, expected="a run trial folder")
-        motion = _read_motion(ik, in_degrees)
+        motion, file_in_degrees = _read_motion(ik, in_degrees)
         strides = _run_trial_strides(src)
         notes.append("stances from the trial's stride tables (its IMU events)")
         subject = src.parent.name
@@ -251,7 +256,7 @@ def load_source(source: str | Path, *, run_dir: str | Path | None = None, model:
             raise ValidationError("the source must be a run trial folder or a .mot file", path=src,
                                   expected=".mot", actual=src.suffix or "no suffix")
         path = src
-        motion = _read_motion(src, in_degrees)
+        motion, file_in_degrees = _read_motion(src, in_degrees)
         model_path = Path(model) if model is not None else None
         mass = float(mass_kg) if mass_kg is not None else float("nan")
         height = float(height_cm) / 100.0 if height_cm is not None else float("nan")
@@ -263,7 +268,7 @@ def load_source(source: str | Path, *, run_dir: str | Path | None = None, model:
         if np.isfinite(value) and not lo <= value <= hi:
             raise ValidationError(f"implausible body {name.split('_')[0]}", column=name,
                                   expected=f"{lo:g}..{hi:g} {unit}", actual=value)
-    return SourceMotion(motion, path, model_path, mass, height, strides, acc, label, notes)
+    return SourceMotion(motion, path, model_path, mass, height, strides, acc, label, notes, file_in_degrees)
 
 
 def resolve_model(src: SourceMotion) -> tuple[Any, Path | None]:

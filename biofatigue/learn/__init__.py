@@ -11,7 +11,7 @@ from biofatigue.learn._config import (MODEL_NAMES, CVAEConfig, DataConfig, Fusio
                                       with_overrides)
 from biofatigue.learn._data import (A_COLUMNS, DURATION_COLUMN, Q_COLUMNS, T_COLUMNS, Normalizer,
                                     Pairs, Split, StanceSet, cvae_pairs, cvae_split, encode_stances,
-                                    evaluation_stances, overlapping, read_trial, subject_sizes,
+                                    evaluation_stances, overlapping, read_trial, stances_in_model_form, subject_sizes,
                                     fatigue_profile, load_run, read_accelerations,
                                     save_fatigue_profile, stance_split, surrogate_split)
 from biofatigue.learn._heading import (canonical_heading, pelvis_angles, pelvis_rotation_matrix,
@@ -25,7 +25,7 @@ from biofatigue.learn._transfer_check import evaluate_transfer, truth_root_of
 __all__ = [
     "MODEL_NAMES", "CVAEConfig", "DataConfig", "FusionAEConfig", "LearnConfig", "SurrogateConfig",
     "TrainSettings", "load_config", "with_overrides",
-    "A_COLUMNS", "DURATION_COLUMN", "Q_COLUMNS", "T_COLUMNS", "encode_stances", "evaluation_stances", "overlapping", "read_trial", "subject_sizes", "read_accelerations",
+    "A_COLUMNS", "DURATION_COLUMN", "Q_COLUMNS", "T_COLUMNS", "encode_stances", "evaluation_stances", "overlapping", "read_trial", "stances_in_model_form", "subject_sizes", "read_accelerations",
     "canonical_heading", "pelvis_angles", "pelvis_rotation_matrix", "rotation_about_vertical",
     "turn_ground_vectors", "mirror",
     "Normalizer", "Pairs", "Split", "StanceSet", "cvae_pairs", "cvae_split", "fatigue_profile", "load_run",

@@ -286,6 +286,54 @@ def encode_stances(values: pd.DataFrame, stances: list[tuple[int, int]],
     return out
 
 
+def stances_in_model_form(q: np.ndarray, tau: np.ndarray | None, acc: np.ndarray | None,
+                          stances: list[tuple[int, int]], cfg: DataConfig, *, mirrored: bool
+                          ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None, np.ndarray]:
+    """One trial's stances as the learned stages see them: Tempo-encoded, heading-canonical
+    (``cfg.canonical_heading``) and, with ``mirrored``, as their mirror image (right-foot form).
+
+    Parameters
+    ----------
+    q, tau, acc
+        (T, C) coordinates (``Q_COLUMNS``, degrees / m), generalized forces (``T_COLUMNS``) and
+        accelerations (``A_COLUMNS``) on the trial's frames; ``tau``/``acc`` may be None.
+    stances
+        [start, stop) frames of the stances.
+    cfg
+        ``frames_per_stance`` and ``canonical_heading``.
+    mirrored
+        Store the stances as their mirror images (left stances in right-foot form).
+
+    Returns
+    -------
+    q, tau, acc, heading_deg
+        (N, F, C) arrays (None where the input was None) and the heading removed per stance
+        (NaN when heading canonicalisation is off).
+    """
+    parts = [(Q_COLUMNS, q)] + [(cols, v) for cols, v in ((T_COLUMNS, tau), (A_COLUMNS, acc)) if v is not None]
+    frame = pd.DataFrame(np.hstack([v for _, v in parts]), columns=[c for cols, _ in parts for c in cols])
+    enc = encode_stances(frame, stances, cfg.frames_per_stance)
+    split, start = {}, 0
+    for cols, _ in parts:
+        split[cols] = enc[:, :, start:start + len(cols)]
+        start += len(cols)
+    eq, et, ea = split[Q_COLUMNS], split.get(T_COLUMNS), split.get(A_COLUMNS)
+    headings = np.full(len(stances), np.nan)
+    if cfg.canonical_heading:
+        for k in range(len(enc)):
+            eq[k], t_k, h = canonical_heading(eq[k], Q_COLUMNS, None if et is None else et[k], T_COLUMNS)
+            if et is not None:
+                et[k] = t_k
+            if ea is not None:  # the pelvis's linear ones
+                ea[k, :, :3] = turn_ground_vectors(ea[k, :, :3], h)
+            headings[k] = np.rad2deg(h)
+    if mirrored:  # a left stance as its mirror image, a right-foot stance
+        eq = mirror(eq, Q_COLUMNS)
+        et = None if et is None else mirror(et, T_COLUMNS)
+        ea = None if ea is None else mirror(ea, A_COLUMNS)
+    return eq, et, ea, headings
+
+
 def _trial_dirs(run_dir: Path) -> list[tuple[str, str, str, Path]]:
     out = []
     for sub_dir in sorted(p for p in run_dir.iterdir() if p.is_dir() and p.name != "models"):
@@ -345,12 +393,10 @@ def load_run(run_dir: str | Path, cfg: DataConfig | None = None, *,
     """
     cfg = cfg or DataConfig()
     with_acc = cfg.acceleration_input if accelerations is None else bool(accelerations)
-    a_cols = A_COLUMNS if with_acc else ()
     run_dir = Path(run_dir)
     if not run_dir.is_dir():
         raise ValidationError("run directory not found", path=run_dir)
     qs, ts, accs, rows, skipped = [], [], [], [], []
-    n_q, n_t = len(Q_COLUMNS), len(T_COLUMNS)
     sizes = subject_sizes(run_dir)
     for subject, visit, condition, trial_dir in _trial_dirs(run_dir):
         needed = [trial_dir / "ik.mot"] + ([trial_dir / "id.sto"] if torques else [])
@@ -368,20 +414,10 @@ def load_run(run_dir: str | Path, cfg: DataConfig | None = None, *,
             stances, n_excluded = stances_on_motion(table, time_s, cfg.min_stance_frames, path=path)
             if not stances:
                 continue
-            frame = pd.DataFrame(np.hstack([q, tau, acc]), columns=list(Q_COLUMNS + T_COLUMNS + a_cols))
-            enc = encode_stances(frame, stances, cfg.frames_per_stance)
-            eq, et, ea = enc[:, :, :n_q], enc[:, :, n_q:n_q + n_t], enc[:, :, n_q + n_t:]
-            headings = np.full(len(stances), np.nan)
-            if cfg.canonical_heading:
-                for k in range(len(enc)):
-                    eq[k], et[k], h = canonical_heading(eq[k], Q_COLUMNS, et[k], T_COLUMNS)
-                    if with_acc:  # the pelvis's linear ones
-                        ea[k, :, :3] = turn_ground_vectors(ea[k, :, :3], h)
-                    headings[k] = np.rad2deg(h)
             mirrored = cfg.foot == "both" and cfg.mirror_left and foot == "left"
-            if mirrored:  # a left stance as its mirror image, a right-foot stance
-                eq, et = mirror(eq, Q_COLUMNS), mirror(et, T_COLUMNS)
-                ea = mirror(ea, A_COLUMNS) if with_acc else ea
+            eq, et, ea, headings = stances_in_model_form(q, tau, acc if with_acc else None, stances, cfg,
+                                                         mirrored=mirrored)
+            ea = ea if with_acc else np.zeros(eq.shape[:2] + (0,))
             qs.append(eq)
             ts.append(et)
             accs.append(ea)

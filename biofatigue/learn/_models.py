@@ -14,6 +14,7 @@ import numpy as np
 
 from biofatigue.errors import ValidationError
 from biofatigue.learn._checkpoint import check_config, load_state_dict, verify_folder
+from biofatigue.learn._config import DataConfig
 from biofatigue.learn._data import DURATION_COLUMN, Normalizer, read_json
 
 
@@ -59,6 +60,16 @@ class TrainedModel:
     @property
     def shapes(self) -> dict[str, Any]:
         return self.config["shapes"]
+
+    @property
+    def data_config(self) -> DataConfig:
+        """The data settings the model was trained with (``config.json``'s ``data``; keys this
+        code does not know are left out, missing ones take today's defaults)."""
+        import dataclasses
+
+        fields = {f.name for f in dataclasses.fields(DataConfig)}
+        return dataclasses.replace(DataConfig(), **{k: v for k, v in self.config.get("data", {}).items()
+                                                    if k in fields})
 
 
 class SurrogateModel(TrainedModel):

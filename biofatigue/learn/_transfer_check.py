@@ -24,7 +24,6 @@ stance and of the unchanged control stance against the target (does decoding mov
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import logging
 import shutil
@@ -35,7 +34,6 @@ from typing import Any
 import numpy as np
 
 from biofatigue.errors import ValidationError
-from biofatigue.learn._config import DataConfig
 from biofatigue.learn._data import cvae_split, load_run
 from biofatigue.learn._pipeline import _nanmean, closest_label, r2_per_channel
 from biofatigue.provenance import write_json_atomic, write_run_record
@@ -128,9 +126,7 @@ def evaluate_transfer(run_dir: str | Path, truth_root: str | Path | None = None,
                               "fatigue profile)", path=run_dir / "models" / "cvae" / "config.json",
                               column="subjects", expected=">= 2 subjects the CVAE was trained on",
                               actual=f"{len(cvae.subjects)}: {', '.join(cvae.subjects)}")
-    fields = {f.name for f in dataclasses.fields(DataConfig)}
-    data_cfg = dataclasses.replace(DataConfig(), **{k: v for k, v in cvae.config.get("data", {}).items()
-                                                     if k in fields})
+    data_cfg = cvae.data_config
     train_seed = int(cvae.config["seed"])
     stances = load_run(run_dir, data_cfg, accelerations=False)
     pairs, split = cvae_split(stances, data_cfg, train_seed)
