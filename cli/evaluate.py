@@ -51,4 +51,8 @@ def evaluate(run_dir: Path, truth: Path | None, out: Path | None, seeds: str, vi
     click.echo(f"true target: best FatigueFusion row {s['true_target_best_fatiguefusion_row']} MAE "
                f"{s['true_target_mae_best_fatiguefusion']:.2f} deg (beats every baseline: "
                f"{s['true_target_best_beats_every_baseline']}), fatigue-effect r {s['effect_r_best_row']:.2f}")
+    click.echo(f"true effect: best FatigueFusion row {s['effect_mae_best_fatiguefusion_row']} MAE "
+               f"{s['effect_mae_best_fatiguefusion']:.2f} deg (identity: "
+               f"{s['effect_mae_baselines'].get('baseline_identity', float('nan')):.2f}; beats every baseline: "
+               f"{s['effect_mae_best_beats_every_baseline']})")
     click.echo(f"evaluation written to {result['paths']['summary'].parent}")

@@ -15,8 +15,12 @@ domain (motions of different tempo compare there), over the joint-angle coordina
   (``truth/transfer/<A>__<B>/``; A's own true fatigued walk for the profile A), only known on
   synthetic data. Its coordinates are the generator's, not the IMU pipeline's, so every method
   (identity included) carries the pipeline's IK error against it alike;
-- the **fatigue-effect correlation**: Pearson r between the synthesized change (synthesized
-  minus source, mean stances) and the true change (true target minus A's true control walk).
+- the **fatigue effect**: the synthesized change (synthesized minus source, mean stances)
+  against the true change (true target minus A's true control walk), as Pearson r and as MAE.
+  The effect MAE is the error against the true target seen from the source (the source plus
+  the true change): it leaves out the source's own IK error, which the raw MAE to the true
+  target carries (about 1.6 deg on the demo preset, twice the true effect) and which no
+  synthesis from that source can remove.
 
 Rows (Table I): the paper's six experiments I-VI (spatial features FSF -> A or B, temporal
 features FTF -> A or B, fatigue intensity FI 0/20/30 %), each in the ``paper`` mode (FD's
@@ -24,7 +28,11 @@ output is the motion) and the ``residual`` mode (the source plus FD(T') - FD(T'_
 baselines: identity (A's non-fatigued stance returned), Fatigue-PINN style (3CC-lambda at FI
 20 % on A's own torques through the surrogate FD, both modes), B's mean fatigued stance (a
 decoder that ignores A), and the per-phase mean kinematic offset transfer (A plus B's mean
-fatigued-minus-non-fatigued stance). Metrics are averaged over the ordered pairs (A, B != A)
+fatigued-minus-non-fatigued stance). One reference row, ``source + true fatigue effect``, is
+what a synthesis that knew the truth would return: its MAE to the true target is the floor every
+method shares, and its "closer to GT_B" share is the paper's pattern as the truth has it (on the
+generator's data the true target, A's walk with B's fatigue, stays closer to A's fatigued walk
+than to B's in every pair: subjects differ more than fatigue changes them). Metrics are averaged over the ordered pairs (A, B != A)
 for each seed (the CVAE's z draw); tables give mean and sd over the seeds.
 
 Table II: FID and Diversity of the synthesized stances of every ordered pair (B = A included)
@@ -322,21 +330,26 @@ def evaluate(run_dir: str | Path, truth_root: str | Path | None = None, out_dir:
     rows: list[dict[str, Any]] = []
     arrays: dict[tuple[str, str, str], dict[str, np.ndarray]] = {}
 
-    def score(row: str, a: str, b: str, target: str, seed_synth: dict[int, np.ndarray], **meta) -> None:
-        """Metrics of one row and pair, per seed; the compared arrays kept."""
+    def score(row: str, a: str, b: str, target: str, seed_synth: dict[int, np.ndarray], *,
+              mean_given: bool = False, **meta) -> None:
+        """Metrics of one row and pair, per seed; the compared arrays kept (``mean_given``: the
+        values are mean stances already)."""
         src_mean = _mean_stance(sources[a].source_q)
         true_target = true_t[(a, target)]
         true_effect = true_target - true_c[a]
+        means = {seed: (q if mean_given else _mean_stance(q)) for seed, q in seed_synth.items()}
         per_seed = []
-        for seed, q in seed_synth.items():
-            m = _mean_stance(q)
+        for seed, m in means.items():
+            effect = m - src_mean
             per_seed.append({"row": row, "A": a, "B": b, "seed": seed,
                              "mae_gt_a": mae(m, gt[a]), "r_gt_a": pearson_per_coordinate(m, gt[a]),
                              "mae_gt_b": mae(m, gt[b]), "r_gt_b": pearson_per_coordinate(m, gt[b]),
                              "mae_true": mae(m, true_target), "r_true": pearson_per_coordinate(m, true_target),
-                             "effect_r": pearson_flat(m - src_mean, true_effect), **meta})
+                             "mae_effect": mae(effect, true_effect),
+                             "effect_r": pearson_flat(effect, true_effect) if np.ptp(effect) > 0 else np.nan,
+                             **meta})
         rows.extend(per_seed)
-        arrays[(row, a, b)] = {"synthesized": np.stack([_mean_stance(q) for q in seed_synth.values()]).astype(np.float32),
+        arrays[(row, a, b)] = {"synthesized": np.stack(list(means.values())).astype(np.float32),
                                "seeds": np.array(list(seed_synth)), "source": src_mean.astype(np.float32),
                                "gt_a": gt[a].astype(np.float32), "gt_b": gt[b].astype(np.float32),
                                "true_target": true_target.astype(np.float32),
@@ -370,6 +383,12 @@ def evaluate(run_dir: str | Path, truth_root: str | Path | None = None, out_dir:
                 for mode in ("paper", "residual"):
                     score(f"{num}_{mode}", a, b, label, {s: v[mode] for s, v in by_row[(b, num)].items()},
                           kind="FatigueFusion", experiment=num, fsf=fsf, ftf=ftf, fi=fi, mode=mode)
+            # what a synthesis that knew the truth would return from this source: A's held-out
+            # stances plus the true fatigue effect of B's profile on A (the floor of the MAE to the
+            # true target, which carries the source's own IK error, and the pattern the truth has)
+            score("reference_true_effect", a, b, b, {0: _mean_stance(sa.source_q) + true_t[(a, b)] - true_c[a]},
+                  mean_given=True, kind="reference", experiment="source + true fatigue effect",
+                  fsf="B", ftf="-", fi=0.0, mode="-")
             score("baseline_identity", a, b, b, {0: sa.source_q}, kind="baseline", experiment="identity",
                   fsf="-", ftf="-", fi=0.0, mode="-")
             for mode in ("paper", "residual"):
@@ -445,7 +464,7 @@ def evaluate(run_dir: str | Path, truth_root: str | Path | None = None, out_dir:
     return {"table_I": table1, "table_II": table2, "summary": summary, "paths": paths, "per_pair": per_pair}
 
 
-_METRICS = ("mae_gt_a", "r_gt_a", "mae_gt_b", "r_gt_b", "mae_true", "r_true", "effect_r")
+_METRICS = ("mae_gt_a", "r_gt_a", "mae_gt_b", "r_gt_b", "mae_true", "r_true", "mae_effect", "effect_r")
 
 
 def _table_one(per_pair: pd.DataFrame) -> pd.DataFrame:
@@ -490,6 +509,18 @@ def _summary(table1: pd.DataFrame, per_pair: pd.DataFrame, table2: pd.DataFrame)
         "effect_r_best_row": float(transfer.loc[best, "effect_r_mean"]),
         "goal_effect_r": ">= 0.5",
     }
+    if "reference_true_effect" in t.index:
+        ref = t.loc["reference_true_effect"]
+        goals["reference_true_effect"] = {
+            "what": "A's held-out stances plus the true fatigue effect: what a synthesis that knew the truth returns",
+            "share_closer_to_gt_b": float(ref["share_closer_to_gt_b"]),
+            "mae_true_target_floor": float(ref["mae_true_mean"])}
+    eff_best = transfer["mae_effect_mean"].idxmin()
+    goals["effect_mae_best_fatiguefusion_row"] = eff_best
+    goals["effect_mae_best_fatiguefusion"] = float(transfer.loc[eff_best, "mae_effect_mean"])
+    goals["effect_mae_baselines"] = {r: float(base.loc[r, "mae_effect_mean"]) for r in base.index}
+    goals["effect_mae_best_beats_every_baseline"] = bool(transfer.loc[eff_best, "mae_effect_mean"]
+                                                         < base["mae_effect_mean"].min())
     t2 = table2.set_index(["version", "mode"])
     gt_div = float(table2.loc[table2["version"] == "ground truth", "diversity"].iloc[0])
     goals["table_II"] = {

@@ -26,16 +26,17 @@ def _fmt(mean: float, sd: float, digits: int = 2) -> str:
 def table_one_markdown(table: pd.DataFrame) -> str:
     """Table I as Markdown (mean +- sd over seeds)."""
     head = ("| row | FSF | FTF | FI | mode | MAE GT_A (deg) | r GT_A | MAE GT_B (deg) | r GT_B | "
-            "MAE true target (deg) | r true target | fatigue-effect r | closer to GT_B |\n"
-            "|---|---|---|---|---|---|---|---|---|---|---|---|---|\n")
+            "MAE true target (deg) | r true target | MAE true effect (deg) | fatigue-effect r | closer to GT_B |\n"
+            "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n")
     lines = []
     for _, r in table.iterrows():
-        name = f"{r['experiment']}" if r["kind"] == "FatigueFusion" else f"baseline: {r['experiment']}"
+        name = f"{r['experiment']}" if r["kind"] == "FatigueFusion" else f"{r['kind']}: {r['experiment']}"
         lines.append("| " + " | ".join([
             name, str(r["fsf"]), str(r["ftf"]), f"{100 * r['fi']:.0f} %", str(r["mode"]),
             _fmt(r["mae_gt_a_mean"], r["mae_gt_a_sd"]), _fmt(r["r_gt_a_mean"], r["r_gt_a_sd"]),
             _fmt(r["mae_gt_b_mean"], r["mae_gt_b_sd"]), _fmt(r["r_gt_b_mean"], r["r_gt_b_sd"]),
             _fmt(r["mae_true_mean"], r["mae_true_sd"]), _fmt(r["r_true_mean"], r["r_true_sd"]),
+            _fmt(r.get("mae_effect_mean", np.nan), r.get("mae_effect_sd", 0.0)),
             _fmt(r["effect_r_mean"], r["effect_r_sd"]), f"{100 * r['share_closer_to_gt_b']:.0f} %"]) + " |")
     return head + "\n".join(lines) + "\n"
 
@@ -63,6 +64,10 @@ def write_evaluation(out: Path, table1: pd.DataFrame, table2: pd.DataFrame, per_
                       + "Mean stance (101 points, joint angles in degrees) of A's held-out non-fatigued stances "
                         "after synthesis, against A's and B's fatigued walks (GT_A, GT_B, from the run) and the "
                         "true target (A's walk with the profile subject's fatigue, from the generator). "
+                        "MAE true effect: the synthesized change (synthesized minus source) against the true "
+                        "change (true target minus A's true non-fatigued walk), i.e. the error against the true "
+                        "target seen from the source, without the source's own IK error that the MAE to the true "
+                        "target carries (its floor is the reference row's). "
                         "Mean +- sd over seeds; every ordered pair (A, B != A).\n\n" + table_one_markdown(table1))
     write_text_atomic(out / "table_II.md", "# Table II: ablation (FID, Diversity)\n\n" + note
                       + "FID and Diversity in a motion-feature space trained on the run's real stances, "

@@ -49,10 +49,10 @@ def evaluation(fusion_run, tmp_path_factory):
 def test_tables_and_their_arrays(evaluation):
     t1 = pd.read_csv(evaluation / "table_I.csv")
     t2 = pd.read_csv(evaluation / "table_II.csv")
-    assert len(t1) == 6 * 2 + 5 and set(t1["mode"]) >= {"paper", "residual"}
+    assert len(t1) == 6 * 2 + 1 + 5 and set(t1["mode"]) >= {"paper", "residual"}
     assert len(t2) == 2 + 6 * 2 and list(t2["version"].iloc[:2]) == ["ground truth", "source stances"]
     assert (t1["n_pairs"] == 6).all()  # 3 subjects: 6 ordered pairs
-    assert ((t1["n_seeds"] == 2) | (t1["kind"] == "baseline")).all()
+    assert ((t1["n_seeds"] == 2) | t1["kind"].isin(["baseline", "reference"])).all()
     for name in ("table_I.md", "table_II.md", "summary.json", "curves_table_I.png", "progressive_synthesis.png",
                  "evaluation.run.json"):
         assert (evaluation / name).is_file(), name
@@ -71,6 +71,17 @@ def test_tables_and_their_arrays(evaluation):
         assert maes.mean() == pytest.approx(float(t1.set_index("row").loc[row, f"{col}_mean"]), rel=1e-4)
         assert len(maes) == len(per_pair[per_pair["row"] == row])
     assert float(t1.set_index("row").loc["baseline_subject_mean_B", "mae_gt_b_mean"]) < 1e-4
+    # the effect MAE from the arrays: synthesized minus source against true target minus A's true
+    # control; the reference row (source + true effect) has none, identity has the whole effect
+    t = t1.set_index("row")
+    for row in ("baseline_offset_transfer", "reference_true_effect", "baseline_identity"):
+        d = np.load(folder / f"{row}.npz")
+        eff = np.abs((d["synthesized"][:, 0] - d["source"]) - (d["true_target"] - refs["true_control_a"]))
+        assert eff.mean(axis=(1, 2)).mean() == pytest.approx(float(t.loc[row, "mae_effect_mean"]), rel=1e-4, abs=1e-5)
+    assert float(t.loc["reference_true_effect", "mae_effect_mean"]) < 1e-5
+    assert float(t.loc["reference_true_effect", "effect_r_mean"]) == pytest.approx(1.0, abs=1e-5)
+    true_effect = np.abs(d["true_target"] - refs["true_control_a"]).mean()
+    assert float(t.loc["baseline_identity", "mae_effect_mean"]) == pytest.approx(true_effect, rel=1e-4)
     summary = json.loads((evaluation / "summary.json").read_text())
     assert {"true_target_best_fatiguefusion_row", "table_II", "note"} <= set(summary)
 
