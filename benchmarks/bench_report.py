@@ -22,11 +22,12 @@ job's run (8 subjects, 16 trials, 4 trained models) with its synthesized motion 
 ``--reference DATA/truth``: CPU 33-45 s (the command and its worker processes together; the
 main process 12-16 s); wall 31.4 s at a 1-minute load average of 2.6, 37-42 s at 3.0-3.4,
 41-73 s at 4.5-6 (the report's 3 processes then get well under 2 cores). An idle 2-core
-machine gives about CPU / 2 = 17-22 s; the 30 s goal was not shown here as a wall time. ``--kinematic-check`` on the demo truth (16 true walks): median stride time error 0.54
-samples, stride length 0.14 cm (goals met); stance time 10.9 samples with FO 85 ms early
-(goal not met: the generator lifts the foot before its labelled FO, README "Accuracy to
-expect"); clearance 13.9 cm (the kinematic path tracks the heel frame's origin, the generator
-the foot's lowest point).
+machine gives about CPU / 2 = 17-22 s; the 30 s goal was not shown here as a wall time. ``--kinematic-check`` on the demo truth
+(16 true walks, medians over walks): stride time 0.29 samples, stance time 0.53 samples (bias
+-1.8 ms), IC 0.40 samples, stride length 0.11 cm, maximal clearance 0.64 cm (worst walk: stride
+time 1.25, stance 1.04 samples, stride length 2.5 cm); goals met. Before the detector's default
+refined its events by the contact height (speed criterion alone): stride time 2.66, stance
+6.75, IC 7.21 samples, stride length 0.84 cm.
 """
 
 from __future__ import annotations

@@ -1,23 +1,50 @@
 """Gait events from kinematics alone: heel (calcaneus) and toe positions by forward kinematics.
 
-For motions without IMU data (synthesized walking, IK results). Method: a foot point is still
-while its horizontal speed is below a fraction of its own 95th-percentile speed in the trial
-(``speed_tolerance_frac``) and it is in the lower part of its height range (``height_gate_frac``,
-heights relative to a low percentile of the trial, so any ground offset of the model cancels);
-the foot is still when the heel or the toe is; short still phases and short gaps are removed.
-IC = start of a still phase (the heel, or the toe for a forefoot landing, slowing through the
-limit), FO = its end (the last point speeding up through the limit, refined back to a lower
-limit, see ``fo_refine_frac``); both interpolated between samples and rounded to the nearest
-sample. A speed criterion is used by default because it holds for any motion, also one shown on a
-model of another size than the body that made it: there the foot's lowest point does not stay
-level through a stance. For a motion on its own model (the generator's truth, a synthesis with
-its subject's model) ``contact_height_m=0.005`` places IC and FO where the foot touches and
-leaves the ground, the definition of the generator's truth: the foot is on the ground while its
-lowest point (the lower of the heel and toe points) is within 5 mm of its stance level (its
-median height while still); the heel and toe frame origins sit above the sole, and only their
-height relative to stance matters. (A 175 cm model under a generated walk of another body: stance
-ratios of 0.24-0.47 on one foot and 0.66-0.85 on the other with that setting, 0.46-0.65 with
-the speed criterion.)
+For motions without IMU data (synthesized walking, IK results). Two steps:
+
+1. *Speed criterion* (finds each stance): a foot point is still while its horizontal speed is
+   below a fraction of its own 95th-percentile speed in the trial (``speed_tolerance_frac``)
+   and it is in the lower part of its height range (``height_gate_frac``, heights relative to a
+   low percentile of the trial, so any ground offset of the model cancels); the foot is still
+   when the heel or the toe is; short still phases and short gaps are removed. Coarse IC = start
+   of a still phase (the heel, or the toe for a forefoot landing, slowing through the limit),
+   coarse FO = its end (the last point speeding up through the limit, refined back to a lower
+   limit, see ``fo_refine_frac``). This holds for any motion, also one shown on a model of
+   another size than the body that made it, but its events are not contact events: a heel that
+   slows in late swing stops early, a toe that speeds up only after the ball has left the ground
+   goes late (on the generator's true walks stance came out 4-5 samples long, IC up to 9
+   samples off either way).
+2. *Contact height* (``contact_height_m``, default 0.005, the generator's truth: the foot is on
+   the ground while its lowest point, the lower of the heel and toe points, is within 5 mm of
+   the ground): each coarse IC and FO is moved to where the foot's lowest point (low-passed like
+   the speeds) crosses ``contact_height_m`` above the level of *that end* of *that stance*: a
+   low percentile (``contact_level_percentile``, robust to noise) of the lowest point's height
+   over the first (IC) or last (FO) ``contact_level_s`` of the still phase's samples near the
+   ground (within two contact heights of the still phase's median height, so that an approach
+   or a lift-off inside a coarse still phase does not count). IC = the first fall through that
+   height after the foot was last in the air (more than two contact heights above the level)
+   before that part, searched back to the previous still phase; FO = the last rise through it
+   before the foot is next in the air, searched up to the next still phase; an end without
+   such a crossing keeps its coarse event. A level per stance end, not per trial: on a model of
+   another size the lowest point does not stay level through a stance (it drifts by up to
+   6 mm; one level per trial gave stance ratios of 0.27-0.77 on the demo preset's walks shown
+   on 155-200 cm models), and a foot rocking from heel to toe there lifts it by a few mm
+   mid-contact, which the airborne limit ignores; a swing skimming the ground is never a
+   stance because the speed criterion has it moving. ``contact_height_m=None``: the speed
+   criterion's events.
+
+   Measured on the demo preset's 16 true walks (8 subjects): with their own models IC and FO
+   median |error| 0 samples, stance time 0.5 samples (-0.35 bias), stride time 0.3 samples,
+   stride length 0.1 cm (speed criterion alone: stance 4.4, stride time 3.3 samples); the same
+   walks on models 15 % shorter / taller than their subjects: stance 1.2 / 2.2 samples (the
+   taller model's stances short), stride time 0.3 / 0.4 samples, stance ratios 0.37-0.77. On a
+   rigid foot whose contact is exact, the definition places IC 2-3 samples early and FO 4-5
+   late (the heel comes within 5 mm before it touches, the toe takes a few samples to rise
+   5 mm), and within 2 samples of that with 2 mm of position noise and a 5 mm drift of the
+   level over each stance.
+
+Event positions are interpolated between samples: the stride table's times use them, its sample
+columns the nearest samples.
 
 Stride length is the heel point's (calcaneus origin) horizontal travel; clearance is the height of
 the foot's lowest point (the lower of the heel and toe points) above its stance level, as the
@@ -37,6 +64,10 @@ from biofatigue.core import signal as sig
 from biofatigue.events._strides import stride_table
 from biofatigue.events.base import FEET, BaseEventDetector
 from biofatigue.model import frame_kinematics
+
+#: within this many contact heights of a stance's level the foot is near the ground (above it,
+#: in the air)
+_NEAR_GROUND = 2.0
 
 
 @dataclass(frozen=True)
@@ -64,12 +95,15 @@ class KinematicEventConfig:
         low limit: ``fo_refine_frac`` of the 95th-percentile speed, or ``fo_noise_factor`` times
         the point's median speed during contact (its noise floor), whichever is higher.
     contact_height_m
-        If set (the generator's truth: 0.005), the foot is on the ground while its lowest point
-        (the lower of the heel and toe points) is within this of its stance level (its median
-        height while the speed criterion has the foot still); IC and FO are where that height
-        falls and rises through it. A low phase in which the foot is never still (a swing
-        skimming the ground) is not a contact. Only for a motion on its own model (module
-        docstring). None (default): IC and FO from the speed criterion.
+        IC and FO where the foot's lowest point (the lower of the heel and toe points) falls
+        and rises through this height above the level of that end of the stance (module
+        docstring); the generator's truth uses 0.005. None: the speed criterion's events.
+    contact_level_s
+        Duration of the samples near the ground, at each end of a still phase (within its
+        half), whose heights give that end's level.
+    contact_level_percentile
+        Percentile of those heights taken as the level (a low one: the ground under the
+        foot, robust to position noise, unlike the minimum).
     min_stance_s, min_swing_s
         Contacts / gaps shorter than this are removed (noise).
     turning_threshold_rad
@@ -91,7 +125,9 @@ class KinematicEventConfig:
     speed_lowpass_hz: float | None = 12.0
     fo_noise_factor: float = 3.0
     fo_refine_window_s: float = 0.1
-    contact_height_m: float | None = None
+    contact_height_m: float | None = 0.005
+    contact_level_s: float = 0.1
+    contact_level_percentile: float = 10.0
     min_stance_s: float = 0.1
     min_swing_s: float = 0.1
     turning_threshold_rad: float = 0.2
@@ -102,7 +138,12 @@ class KinematicEventConfig:
     up_axis: int = 1
 
     def __post_init__(self) -> None:
-        require_positive(self, optional=("contact_height_m",))
+        require_positive(self, "contact_level_s", optional=("contact_height_m",),
+                         non_negative=("contact_level_percentile",))
+        if self.contact_level_percentile > 100.0:
+            raise ValidationError("KinematicEventConfig: contact_level_percentile must be at "
+                                  "most 100", column="contact_level_percentile",
+                                  expected="<= 100", actual=self.contact_level_percentile)
 
 
 def _to_z_up(p: np.ndarray, up_axis: int) -> np.ndarray:
@@ -170,6 +211,11 @@ class KinematicEventDetector(BaseEventDetector):
             speeds.append(speed)
             tols.append(v_tol)
             on.append((speed < v_tol) & (h - ground < h_gate))
+        if min(tols) <= 0.0:
+            # speeds relative to a zero limit are undefined: a motion whose feet never move
+            raise ValidationError("no strides found: the foot points do not move", path=path,
+                                  expected="walking (horizontal foot speeds > 0)",
+                                  actual="95th-percentile speed 0 m/s")
         contact = self._clean(on[0] | on[1], rate)
         starts, stops = sig.runs(contact)
         # timing: IC where the first point to stop (the slower one) falls below its speed
@@ -180,21 +226,29 @@ class KinematicEventDetector(BaseEventDetector):
                for v in speeds]
         rel_low = np.minimum(speeds[0] / low[0], speeds[1] / low[1]) - 1.0
         window = max(1, int(round(cfg.fo_refine_window_s * rate)))
-        ics, fos = [], []
+        # per still phase: its coarse IC and FO (None at the recording's edges)
+        coarse: list[tuple[float | None, float | None]] = []
         for a, b in zip(starts, stops):
+            ic = fo = None
             if a > 0:
-                ics.append(self._cross(rel, a, n))
+                ic = self._cross(rel, a, n)
             if b < n:
                 # last rise through the low limit before the coarse FO, within the window
                 fo = self._cross(rel, b, n, rising=True)
-                refined = sig.rising_zero_crossing_before(rel_low, max(a + 1, b - window), fo + 1)
-                fos.append(fo if refined is None else sig.to_sample(refined, n))
+                refined = sig.rising_zero_crossing_before(rel_low, max(a + 1, b - window),
+                                                          sig.to_sample(fo, n) + 1)
+                fo = fo if refined is None else refined
+            coarse.append((ic, fo))
         # the still phases give the stance level and heading of the stride table either way
         still = contact
-        if cfg.contact_height_m is not None and contact.any():
-            contact, ics, fos = self._height_contact(heel, toe, still, rate)
-        ic_s = np.array(sorted(set(ics)), dtype=int)
-        fo_s = np.array(sorted(set(fos)), dtype=int)
+        if cfg.contact_height_m is not None:
+            coarse = self._refine_by_height(heel, toe, starts, stops, coarse, rate)
+            contact = np.zeros(n, dtype=bool)
+            for (a, b), (ic, fo) in zip(zip(starts, stops), coarse):
+                contact[sig.to_sample(ic, n) if ic is not None else a:
+                        sig.to_sample(fo, n) if fo is not None else b] = True
+        ic_s, ic_t = self._events([ic for ic, _ in coarse if ic is not None], time_s)
+        fo_s, fo_t = self._events([fo for _, fo in coarse if fo is not None], time_s)
         if len(ic_s) < 2:
             raise ValidationError("no strides found: fewer than two initial contacts", path=path,
                                   expected=">= 2 ICs", actual=len(ic_s))
@@ -213,34 +267,84 @@ class KinematicEventDetector(BaseEventDetector):
                                          "pos_y_m": tracked[:, 1], "pos_z_m": tracked[:, 2],
                                          "heading_rad": heading})
         strides = stride_table(foot, time_s, ic_s, fo_s, tracked, heading, still,
-                               cfg.turning_threshold_rad, cfg.max_stride_time_s)
+                               cfg.turning_threshold_rad, cfg.max_stride_time_s,
+                               event_times_s=(ic_t, fo_t))
         if len(strides) == 0:
             raise ValidationError("no strides found: no IC-FO-IC sequence", path=path,
                                   expected=">= 1 stride", actual=0)
         self.strides_ = strides
         return self
 
-    def _height_contact(self, heel: np.ndarray, toe: np.ndarray, slow: np.ndarray, rate: float):
-        """Contact, ICs, FOs by the height of the foot's lowest point (module docstring)."""
+    def _refine_by_height(self, heel: np.ndarray, toe: np.ndarray, starts: np.ndarray,
+                          stops: np.ndarray, coarse: list[tuple[float | None, float | None]],
+                          rate: float) -> list[tuple[float | None, float | None]]:
+        """IC and FO of each still phase where the foot's lowest point crosses the contact height.
+
+        Parameters
+        ----------
+        heel, toe
+            (T, 3) positions, z up.
+        starts, stops
+            Half-open still phases of the speed criterion.
+        coarse
+            Their ``(IC, FO)`` by the speed criterion, fractional samples (None at an edge).
+        rate
+            Sampling rate (Hz).
+
+        Returns
+        -------
+        list of (IC, FO)
+            Refined fractional samples; an end without a crossing keeps its coarse event.
+        """
         cfg = self.config
-        low = np.minimum(heel[:, 2], toe[:, 2])
+        z = np.minimum(heel[:, 2], toe[:, 2])
         if cfg.speed_lowpass_hz:
-            low = sig.lowpass_if_possible(low, rate, cfg.speed_lowpass_hz)
-        rel = low - float(np.median(low[slow])) - cfg.contact_height_m
-        contact = self._clean(rel <= 0.0, rate)
-        starts, stops = sig.runs(contact)
-        n = len(rel)
-        keep = np.zeros(n, dtype=bool)
-        ics, fos = [], []
-        for a, b in zip(starts, stops):
-            if not slow[a:b].any():      # low but never (almost) still: a swing skimming the ground
-                continue
-            keep[a:b] = True
-            if a > 0:                    # falls through the contact height between a - 1 and a
-                ics.append(sig.to_sample(a - 1 + rel[a - 1] / (rel[a - 1] - rel[a]), n))
-            if b < n:                    # rises through it between b - 1 and b
-                fos.append(sig.to_sample(b - 1 + (-rel[b - 1]) / (rel[b] - rel[b - 1]), n))
-        return keep, ics, fos
+            # a threshold a few mm above the ground must not follow position noise
+            z = sig.lowpass_if_possible(z, rate, cfg.speed_lowpass_hz)
+        n = len(z)
+        # a contact ends only when the foot is in the air (its lowest point this far above the
+        # contact height): a foot rocking from heel to toe on a model of another size lifts its
+        # lowest point by a few mm mid-contact
+        air_m = (_NEAR_GROUND - 1.0) * cfg.contact_height_m
+        out = []
+        for i, ((a, b), (ic, fo)) in enumerate(zip(zip(starts, stops), coarse)):
+            part = max(1, int(round(cfg.contact_level_s * rate)))
+            mid = (a + b) // 2
+            # the level comes from the still phase's samples near the ground, not from the
+            # approach or the lift-off that a coarse event (up to 0.1 s early or late) lets in
+            near = float(np.median(z[a:b])) + _NEAR_GROUND * cfg.contact_height_m
+            if ic is not None:
+                win = a + np.flatnonzero(z[a:mid] <= near)[:part]
+                if len(win):
+                    # the level of this end only: on a model of another size the foot's
+                    # lowest point drifts by several mm over a stance
+                    lowest = int(win[np.argmin(z[win])])
+                    thr = np.percentile(z[win], cfg.contact_level_percentile) + cfg.contact_height_m
+                    lo = int(stops[i - 1]) if i > 0 else 0
+                    air = np.flatnonzero(z[lo:lowest + 1] > thr + air_m)
+                    if len(air):       # first fall through it after the last airborne sample
+                        k1 = lo + int(air[-1])
+                        k = k1 + int(np.argmax(z[k1:lowest + 1] <= thr))
+                        ic = k - 1 + (z[k - 1] - thr) / (z[k - 1] - z[k])
+            if fo is not None:
+                win = mid + np.flatnonzero(z[mid:b] <= near)[-part:]
+                if len(win):
+                    lowest = int(win[np.argmin(z[win])])
+                    thr = np.percentile(z[win], cfg.contact_level_percentile) + cfg.contact_height_m
+                    hi = int(starts[i + 1]) if i + 1 < len(starts) else n - 1
+                    air = np.flatnonzero(z[lowest:hi + 1] > thr + air_m)
+                    if len(air):       # last rise through it before the next airborne one
+                        k1 = lowest + int(air[0])
+                        k = k1 - int(np.argmax(z[lowest:k1 + 1][::-1] <= thr))
+                        fo = k + (thr - z[k]) / (z[k + 1] - z[k])
+            out.append((ic, fo))
+        for i in range(1, len(out)):
+            # a swing must stay a swing: where the two searches met (a foot skimming the
+            # ground between two still phases) both ends keep the speed criterion's events
+            if out[i - 1][1] is not None and out[i][0] is not None and out[i - 1][1] >= out[i][0]:
+                out[i - 1] = (out[i - 1][0], coarse[i - 1][1])
+                out[i] = (coarse[i][0], out[i][1])
+        return out
 
     def _clean(self, contact: np.ndarray, rate: float) -> np.ndarray:
         c = contact.copy()
@@ -255,14 +359,23 @@ class KinematicEventDetector(BaseEventDetector):
         return c
 
     @staticmethod
-    def _cross(x: np.ndarray, i: int, n: int, rising: bool = False) -> int:
-        """Nearest sample to where ``x`` crosses 0 (down for IC, up for FO) near edge ``i``."""
+    def _events(positions: list[float], time_s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(nearest samples, times) of fractional sample positions, ascending, one per sample."""
+        n = len(time_s)
+        x = np.asarray(positions, dtype=float)
+        samples, first = np.unique(np.clip(np.floor(x + 0.5), 0, n - 1).astype(int),
+                                   return_index=True)
+        return samples, np.interp(x[first], np.arange(n), time_s)
+
+    @staticmethod
+    def _cross(x: np.ndarray, i: int, n: int, rising: bool = False) -> float:
+        """Fractional sample where ``x`` crosses 0 (down for IC, up for FO) near edge ``i``."""
         lo, hi = max(i - 4, 1), min(i + 4, n - 1)
         for k in range(lo, hi):
             a, b = x[k - 1], x[k]
             if (a > 0 >= b) if not rising else (a <= 0 < b):
-                return sig.to_sample(k - 1 + a / (a - b), n)
-        return min(i, n - 1)
+                return k - 1 + a / (a - b)
+        return float(min(i, n - 1))
 
 
 def foot_points_from_motion(model, coordinates_rad: pd.DataFrame, foot: str,

@@ -4,7 +4,7 @@ Definitions (times in s, lengths in m; ``k`` indexes the initial contacts of one
 
 - a stride runs from IC[k] to IC[k+1] of the same foot; ``timestamps`` = ``ic_times`` = time of IC[k],
   ``ic_samples`` its (nearest) sample; ``fo_times``/``fo_samples`` the foot-off inside the stride
-  (the IMU detector gives event times between samples, the kinematic detector sample times);
+  (both the IMU and the kinematic detector give event times between samples);
 - ``stride_times`` = t(IC[k+1]) - t(IC[k]); ``stance_times`` = t(FO) - t(IC[k]);
   ``swing_times`` = t(IC[k+1]) - t(FO); ``stance_ratios`` = stance / stride;
 - ``stride_lengths`` = horizontal distance between the tracked foot point at IC[k] and at IC[k+1];

@@ -33,7 +33,7 @@ from biofatigue.errors import ValidationError
 from biofatigue.io import read_table
 from biofatigue.dynamics import angle_unit
 from biofatigue.learn import read_accelerations
-from biofatigue.events import detect_strides_from_motion
+from biofatigue.events import KinematicEventConfig, detect_strides_from_motion
 from biofatigue.tempo import foot_rows, stances_on_motion
 from biofatigue.model import estimate_height_m, load_model
 
@@ -154,7 +154,12 @@ def detect_strides(model: Any, motion: pd.DataFrame, path: Path) -> dict[str, pd
     rot = [c for c in rad.columns if c not in consts.NOT_CONVERTED_TO_DEGREES]
     rad[rot] = np.deg2rad(rad[rot].to_numpy())
     try:
-        table = detect_strides_from_motion(model, rad, path=str(path))
+        # the speed criterion alone: the chain's stances, and the frames the foot-skate fix pins,
+        # are the phases in which the foot is still; a foot that still slides within the contact
+        # height of the ground would be pinned while it moves (the report keeps the default, the
+        # physical contact)
+        table = detect_strides_from_motion(model, rad, KinematicEventConfig(contact_height_m=None),
+                                           path=str(path))
     except ValidationError as exc:
         raise ValidationError(f"no stance detected in the motion (kinematic detector on the model's heel and "
                               f"toe points: {exc.reason})", path=path, column="strides",

@@ -1,6 +1,16 @@
-"""Kinematic (heel/toe position) event detection against the rigid-foot simulator's truth."""
+"""Kinematic (heel/toe position) event detection against the rigid-foot simulator's truth.
+
+The simulator's contact is exact (its IC and FO are the instants the heel touches and the toe
+leaves the ground). The speed criterion alone (``contact_height_m=None``) is within 2 samples of
+them (median); the default refines its events to where the foot's lowest point crosses 5 mm
+above the level of each stance end (the generator's contact definition), which on this exact
+foot is a fixed bias of the definition: IC 2-3 samples early, FO 4-5 late (measured without
+noise; with 2 mm of position noise IC -4..-1, FO 3..6).
+"""
 
 from __future__ import annotations
+
+import warnings
 
 import numpy as np
 import pytest
@@ -9,9 +19,9 @@ from biofatigue.errors import ValidationError
 from biofatigue.events import KinematicEventConfig, KinematicEventDetector
 from footsim_events import WalkSpec, match_events, simulate_foot
 
-#: IC/FO from the speed criterion alone (the default), and from the contact height
+#: IC/FO from the speed criterion alone, and the default (refined by the 5 mm contact height)
 SPEED = KinematicEventConfig(contact_height_m=None)
-HEIGHT = KinematicEventConfig(contact_height_m=0.005)
+DEFAULT = KinematicEventConfig()
 
 
 def _opensim_frame(p, ground_offset_m):
@@ -77,32 +87,100 @@ def test_events_from_noisy_positions(walk, noise_m):
         assert np.median(np.abs(raw_err)) > 2
 
 
-@pytest.mark.parametrize("noise_m", [0.0, 0.002])
-def test_contact_height_events(walk, noise_m):
-    """On the ground while the lowest point is within 5 mm of its stance level.
-
-    On this exact rigid foot that is a fixed bias of the definition: the heel comes within 5 mm
-    before it touches (it descends at 0.15 m/s: up to 33 ms), and the toe, leaving the ground
-    from rest, takes a few samples to rise 5 mm. Position noise does not move them.
-    """
-    rng = np.random.default_rng(12)
+def _noisy(walk, noise_m, seed, drift_m=None):
+    rng = np.random.default_rng(seed)
     heel = _opensim_frame(walk.heel, 0.063) + rng.normal(0.0, noise_m, walk.heel.shape)
     toe = _opensim_frame(walk.toe, 0.063) + rng.normal(0.0, noise_m, walk.toe.shape)
-    det = KinematicEventDetector(HEIGHT).run(walk.time_s, heel, toe, "right")
+    if drift_m is not None:
+        heel[:, 1] += drift_m
+        toe[:, 1] += drift_m
+    return heel, toe
+
+
+def _events(walk, det):
     ic_err, ic_hits, ic_spur = match_events(walk.samples(walk.ic_times), det.ic_samples_)
     fo_err, fo_hits, fo_spur = match_events(walk.samples(walk.fo_times), det.fo_samples_)
     assert (ic_hits, fo_hits, ic_spur, fo_spur) == (len(walk.ic_times), len(walk.fo_times), 0, 0)
+    return ic_err, fo_err
+
+
+@pytest.mark.parametrize("noise_m", [0.0, 0.0005, 0.002])
+def test_default_contact_height_events(walk, noise_m):
+    """The default: on the ground while the lowest point is within 5 mm of its stance end's level.
+
+    On this exact rigid foot that is a fixed bias of the definition: the heel comes within 5 mm
+    before it touches (it descends at 0.15 m/s: 2-3 samples), and the toe, leaving the ground
+    from rest, takes 4-5 samples to rise 5 mm. Position noise (low-passed heights, a level from
+    a low percentile) moves them by at most a sample.
+    """
+    heel, toe = _noisy(walk, noise_m, 12)
+    det = KinematicEventDetector(DEFAULT).run(walk.time_s, heel, toe, "right")
+    ic_err, fo_err = _events(walk, det)
     assert np.all((ic_err >= -4) & (ic_err <= -1)), ic_err
     assert np.all((fo_err >= 3) & (fo_err <= 6)), fo_err
+    if noise_m == 0.0:
+        assert np.all((ic_err >= -3) & (ic_err <= -2)), ic_err
+        assert np.all((fo_err >= 4) & (fo_err <= 5)), fo_err
     # the stance is where the lowest point is within the contact height
     low = np.minimum(walk.heel[:, 2], walk.toe[:, 2])
     for a, b in zip(det.ic_samples_, det.fo_samples_[det.fo_samples_ > det.ic_samples_[0]]):
         assert low[a + 1:b - 1].max() < 0.005 + 4 * noise_m
+    # event times between samples: the stance time is the true stance plus the definition's
+    # bias (IC 2-3 samples early, FO 4-5 late), not rounded to whole samples
+    s = det.strides_
+    true_stance = walk.fo_times[1:] - walk.ic_times[:-1]
+    got = 128.0 * (s["stance_times"].to_numpy() - true_stance[: len(s)])
+    assert np.all((got >= 4.0) & (got <= 10.0)), got
+    if noise_m == 0.0:
+        assert np.all((got >= 6.0) & (got <= 8.0)), got
 
 
-def test_contact_height_must_be_positive():
-    with pytest.raises(ValidationError, match="contact_height_m must be positive"):
-        KinematicEventConfig(contact_height_m=0.0)
+@pytest.mark.parametrize("noise_m", [0.0, 0.002])
+@pytest.mark.parametrize("phase", [0.0, 0.5 * np.pi, np.pi, 1.5 * np.pi])
+def test_default_events_with_a_drifting_stance_level(walk, noise_m, phase):
+    """A foot whose lowest point drifts by several mm over a stance (a motion shown on a model of
+    another size than the body that made it) keeps its events: each stance end has its own level.
+    """
+    drift = 0.005 * np.sin(2.0 * np.pi * (walk.time_s - walk.ic_times[0]) / 1.1 + phase)
+    # the level moves by more than the contact height within every stance, which one level
+    # per trial cannot follow
+    spans = zip(walk.samples(walk.ic_times[:-1]), walk.samples(walk.fo_times[1:]))
+    assert min(np.ptp(drift[a:b + 1]) for a, b in spans) > 0.005
+    heel, toe = _noisy(walk, noise_m, 12, drift)
+    det = KinematicEventDetector(DEFAULT).run(walk.time_s, heel, toe, "right")
+    ic_err, fo_err = _events(walk, det)
+    # the bands without drift (test_default_contact_height_events), IC up to 2 samples later:
+    # a level sinking through the first 0.1 s of the stance lowers that end's level
+    assert np.all((ic_err >= -4) & (ic_err <= 1)), ic_err
+    assert np.all((fo_err >= 3) & (fo_err <= 6)), fo_err
+
+
+def test_default_strides(walk):
+    """Stride lengths, turns and clearances with the default events (as with the speed criterion)."""
+    det = KinematicEventDetector(DEFAULT).run(walk.time_s, _opensim_frame(walk.heel, 0.063),
+                                             _opensim_frame(walk.toe, 0.063), "right")
+    s = det.strides_
+    straight = ~s["turning_step"].to_numpy()
+    np.testing.assert_allclose(s["stride_lengths"].to_numpy()[straight],
+                               walk.stride_lengths[1:][straight], rtol=0.01)
+    np.testing.assert_array_equal(s["turning_step"].to_numpy(), walk.turning[1:])
+    # stride time: both ICs have the same bias, so the true stride time within half a sample
+    np.testing.assert_allclose(s["stride_times"].to_numpy(), np.diff(walk.ic_times)[: len(s)],
+                               atol=0.5 / 128.0)
+    low = np.minimum(walk.heel[:, 2], walk.toe[:, 2])
+    for _, row in s.iterrows():
+        true_max = low[int(row["fo_samples"]): int(row["next_ic_samples"]) + 1].max()
+        assert abs(row["clearances_max"] - true_max) < 0.003
+
+
+@pytest.mark.parametrize("field, value, message", [
+    ("contact_height_m", 0.0, "contact_height_m must be positive"),
+    ("contact_level_s", -0.1, "contact_level_s must be positive"),
+    ("contact_level_percentile", 101.0, "contact_level_percentile must be at most 100"),
+])
+def test_contact_height_settings_are_checked(field, value, message):
+    with pytest.raises(ValidationError, match=message):
+        KinematicEventConfig(**{field: value})
 
 
 def test_kinematic_bad_input(walk):
@@ -116,3 +194,9 @@ def test_kinematic_bad_input(walk):
     flat[:, 0] = np.linspace(0, 0.01, len(flat))
     with pytest.raises(ValidationError, match="no strides found"):
         KinematicEventDetector().run(walk.time_s, flat, flat, "left", path="motion.mot")
+    # standing still: no speed to measure a stance by (and no division by a zero limit)
+    still = np.zeros_like(heel)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(ValidationError, match="no strides found: the foot points do not move"):
+            KinematicEventDetector().run(walk.time_s, still, still, "left", path="motion.mot")

@@ -174,49 +174,94 @@ def test_imu_events_on_raw_file_with_quaternions_vs_truth(tree):
     score.check(ic_max=5.0, fo_band=(15.0, 25.0))
 
 
+def _kinematic_vs_truth(model, q, tree, sub, cond, cfg, score=None, pair_within=2):
+    """Per-stride errors (stance and stride time in samples, stride length in m) and the
+    straight strides' stance ratios of the kinematic detector on one walk against the truth."""
+    err = {"stance": [], "stride": [], "length": [], "clearance": [], "ratio": []}
+    for _, foot in FEET:
+        t, heel, toe = foot_points_from_motion(model, q, foot)
+        det = KinematicEventDetector(cfg).run(t, heel, toe, foot)
+        tr, straight = _truth(tree, sub, cond, foot)
+        if score is not None:
+            score.add(tr, straight, det, "ic_samples_in_segment", "fo_samples_in_segment")
+        s = det.strides_.set_index("ic_samples")
+        err["ratio"] += list(s.loc[~s["turning_step"], "stance_ratios"])
+        for _, row in tr[straight].iterrows():
+            k = int(row["ic_samples_in_segment"])
+            near = s.index[np.abs(s.index - k) <= pair_within]
+            if len(near):
+                got = s.loc[near[0]]
+                err["stance"].append(128.0 * (got["stance_times"] - row["stance_times"]))
+                err["stride"].append(128.0 * (got["stride_times"] - row["stride_times"]))
+                err["length"].append(got["stride_lengths"] - row["stride_lengths"])
+                err["clearance"].append(got["clearances_max"] - row["clearances_max"])
+    return err
+
+
+def _summary(name, e):
+    return (f"{name}: stance {np.median(e['stance']):+.2f} samples (|.| "
+            f"{np.median(np.abs(e['stance'])):.2f}), stride time |err| "
+            f"{np.median(np.abs(e['stride'])):.2f} samples, stride length |err| "
+            f"{100 * np.median(np.abs(e['length'])):.2f} cm, clearance "
+            f"{100 * np.median(e['clearance']):+.2f} cm, stance ratios {min(e['ratio']):.2f}-"
+            f"{max(e['ratio']):.2f}, {len(e['stance'])} strides")
+
+
 def test_kinematic_events_on_true_motion_vs_truth(tree):
+    """The default kinematic path (speed criterion, events refined by the contact height) on the
+    true motion: with its own model, and with models of another size (the motion does not fit
+    them: the foot's lowest point drifts by several mm over a stance)."""
     from biofatigue.io import read_table, to_radians
     from biofatigue.model import load_model
 
     score = Score()
-    stance, length, clearance, stance_speed = [], [], [], []
+    own = {k: [] for k in ("stance", "stride", "length", "clearance", "ratio")}
+    speed = {k: [] for k in own}
+    other = {f: {k: [] for k in own} for f in (0.85, 1.15)}
     for sub in _subjects(tree)[:1]:
         model = load_model(tree / "truth" / sub / "model.osim")
+        height = json.loads((tree / "truth" / sub / "subject.json").read_text())["height_cm"]
+        models = {f: load_model(None, height_cm=f * height, mass_kg=70.0, imu_frames=False)
+                  for f in other}
         for cond in ("control", "fatigue"):
-            q = to_radians(read_table(tree / "truth" / sub / f"st_{cond}_coordinates.mot"), model)
-            for _, foot in FEET:
-                t, heel, toe = foot_points_from_motion(model, q, foot)
-                # the motion on its own model: the truth's contact definition applies
-                det = KinematicEventDetector(KinematicEventConfig(contact_height_m=0.005)).run(
-                    t, heel, toe, foot)
-                speed = KinematicEventDetector().run(t, heel, toe, foot).strides_
-                speed = speed.set_index("ic_samples")
-                tr, straight = _truth(tree, sub, cond, foot)
-                score.add(tr, straight, det, "ic_samples_in_segment", "fo_samples_in_segment")
-                s = det.strides_.set_index("ic_samples")
-                for _, row in tr[straight].iterrows():
-                    k = int(row["ic_samples_in_segment"])
-                    near = s.index[np.abs(s.index - k) <= 2]
-                    if len(near):
-                        got = s.loc[near[0]]
-                        stance.append(128.0 * (got["stance_times"] - row["stance_times"]))
-                        length.append(got["stride_lengths"] - row["stride_lengths"])
-                        clearance.append(got["clearances_max"] - row["clearances_max"])
-                    near = speed.index[np.abs(speed.index - k) <= 6]
-                    if len(near):
-                        stance_speed.append(128.0 * (speed.loc[near[0], "stance_times"]
-                                                     - row["stance_times"]))
-    print(f"kinematic vs truth: stance {np.median(stance):+.2f} samples (|.| "
-          f"{np.median(np.abs(stance)):.2f}), stride length |err| {100 * np.median(np.abs(length)):.2f} "
-          f"cm, clearance {100 * np.median(clearance):+.2f} cm, {len(stance)} strides")
-    print(f"speed criterion (default): stance {np.median(stance_speed):+.2f} samples")
-    assert len(stance) >= 0.95 * score.true
-    assert np.median(np.abs(stance)) <= 2.0, stance
-    assert np.median(np.abs(length)) <= 0.02, length
+            table = read_table(tree / "truth" / sub / f"st_{cond}_coordinates.mot")
+            q = to_radians(table, model)
+            for k, v in _kinematic_vs_truth(model, q, tree, sub, cond, KinematicEventConfig(),
+                                            score).items():
+                own[k] += v
+            for k, v in _kinematic_vs_truth(model, q, tree, sub, cond,
+                                            KinematicEventConfig(contact_height_m=None),
+                                            pair_within=15).items():
+                speed[k] += v
+            for f, m in models.items():
+                for k, v in _kinematic_vs_truth(m, to_radians(table, m), tree, sub, cond,
+                                                KinematicEventConfig(), pair_within=6).items():
+                    other[f][k] += v
+    print(_summary("own model", own))
+    print(_summary("speed criterion only", speed))
+    for f, e in other.items():
+        print(_summary(f"model of {f:g} x the subject's height", e))
+    # own model: goals 2 samples and 2 cm; measured (sub_02 and the demo preset's other
+    # subjects) stance |err| 0.3-1.0 samples, stride time 0.2-0.9, stride length 0.02-1.9 cm
+    assert len(own["stance"]) >= 0.95 * score.true
+    assert np.median(np.abs(own["stance"])) <= 1.0, own["stance"]
+    assert abs(np.median(own["stance"])) <= 1.0, own["stance"]
+    assert np.median(np.abs(own["stride"])) <= 1.0, own["stride"]
+    assert np.median(np.abs(own["length"])) <= 0.01, own["length"]
     # clearance: the foot's lowest point, as the truth measures it (the detector's points sit
     # 12 mm above the sole, which the stance level removes but for the foot's pitch in swing)
-    assert np.median(np.abs(clearance)) <= 0.01, clearance
-    score.check()
-    # the default speed criterion holds the stance longer: the toe's horizontal speed-up comes
-    # after the ball has left the ground (measured +5 samples)
-    assert 2.0 <= np.median(stance_speed) <= 8.0, np.median(stance_speed)
+    assert np.median(np.abs(own["clearance"])) <= 0.01, own["clearance"]
+    score.check(ic_max=1.0, fo_max=1.0)
+    # the speed criterion alone holds the stance longer: the toe's horizontal speed-up comes
+    # after the ball has left the ground (measured +4 to +5 samples)
+    assert 2.0 <= np.median(speed["stance"]) <= 8.0, np.median(speed["stance"])
+    # another model size: the events stay near the contact events (models 15 % shorter and
+    # taller than the subject under the demo preset's 16 walks: stance |err| 0.6-3.3 samples
+    # per walk, the taller model's stances short by 2 samples; stride time <= 1.3 samples;
+    # stance ratios 0.37-0.72)
+    for f, e in other.items():
+        assert len(e["stance"]) >= 0.9 * score.true, (f, len(e["stance"]))
+        assert np.median(np.abs(e["stance"])) <= 3.5, (f, _summary(str(f), e))
+        assert np.median(np.abs(e["stride"])) <= 1.0, (f, _summary(str(f), e))
+        assert np.median(np.abs(e["length"])) <= 0.02, (f, _summary(str(f), e))
+        assert 0.3 <= min(e["ratio"]) and max(e["ratio"]) <= 0.85, (f, _summary(str(f), e))
