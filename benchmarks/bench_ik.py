@@ -12,8 +12,10 @@ angles between tool and stage (both are OpenSim's solver: they should agree to i
 The stage runs with both engines on the same file in the same process: ``opensim`` (OpenSim's
 ``InverseKinematicsSolver`` frame by frame) and ``vectorised`` (the same problem for all frames
 at once with numpy, one math thread); printed: frames/s of each engine's solve and of the whole
-stage (incl. the thigh-less knee fit, which both share), their ratios, and the largest and RMS
-differences between the engines' observed joint angles.
+stage (incl. the thigh-less knee fit, which both share), their ratios, each run's breakdown in
+seconds (``InverseKinematics.timings_s_``: solve, thigh-less fit and its knee tables, heading
+search and knee fit, the rest), and the largest and RMS differences between the engines'
+observed joint angles.
 
 With ``--vs-opensim`` it prints the per-coordinate RMS difference (deg) between the engines, and
 each engine's RMSE against truth, on virtual DUO-GAIT sensors (thigh-less, default noise), the
@@ -126,6 +128,12 @@ def main() -> None:
         print(f"  engine opensim   : solve {o.frames_per_s_:9.1f} frames/s, whole stage {n / o_s:9.1f} frames/s ({o_s:.2f} s)")
         print(f"  engine vectorised: solve {v.frames_per_s_:9.1f} frames/s, whole stage {n / v_s:9.1f} frames/s ({v_s:.2f} s)")
         print(f"  ratio vectorised / opensim: solve {v.frames_per_s_ / o.frames_per_s_:.1f}x, whole stage {o_s / v_s:.1f}x")
+        for label, r in (("opensim", o), ("vectorised", v)):
+            tm = getattr(r, "timings_s_", None)
+            if tm:
+                rest = tm["stage"] - tm.get("solve", 0.0) - tm.get("thighless", 0.0)
+                parts = ", ".join(f"{k} {x:.2f}" for k, x in tm.items() if k != "stage")
+                print(f"  breakdown {label:10s} (s): {parts}, rest {rest:.2f}")
         cols = [c for c in o.coordinates_.columns if c not in o.report_["locked"] and not c.endswith("_beta")
                 and np.ptp(o.coordinates_[c].to_numpy()) > 0]
         d = np.degrees(v.coordinates_[cols].to_numpy() - o.coordinates_[cols].to_numpy())

@@ -15,17 +15,17 @@ from scipy.spatial.transform import Rotation
 from biofatigue._opensim import opensim
 from biofatigue._threads import one_math_thread
 from biofatigue.core.imu import check_sensor_signals
-from biofatigue.model import frame_in_base, offset_frames, load_model, prepare_for_overground
+from biofatigue.model import BatchKinematics, frame_in_base, offset_frames, load_model, prepare_for_overground
 from biofatigue.core.stage import Stage
 from biofatigue.core.rotations import angular_velocity_from_quaternions, to_quaternion
 from biofatigue.consts import THIGH_LABELS
 from biofatigue.errors import ValidationError
 from biofatigue.ik._thighless import (
+    HeadingShiftedMeasurement,
     fit_knee_angle,
     heading_rotation,
     knee_geometry,
     relative_heading,
-    shank_measurement,
     thigh_orientation,
 )
 from biofatigue.ik._vectorised import VectorisedIK
@@ -48,7 +48,8 @@ class IKConfig:
     engine
         ``vectorised`` (default): the problem OpenSim's ``InverseKinematicsSolver`` solves,
         for all frames at once with numpy (within 0.07 deg RMS of OpenSim on every observed
-        coordinate in the tests; 43-51x the OpenSim stage on a 92-s walk); ``opensim``: OpenSim's
+        coordinate in the tests; 78-91x the OpenSim stage on a 92-s walk, 64x on a 34-s walk,
+        on a shared 2-core machine); ``opensim``: OpenSim's
         solver frame by frame. The vectorised engine (:mod:`biofatigue.ik._vectorised`,
         joints read from the model; a model with a joint it cannot evaluate falls back to
         OpenSim for the trial, logged and in the report as ``engine_fallback``).
@@ -184,6 +185,27 @@ def _quaternion_table(time_s: np.ndarray, labels: list[str], quats: np.ndarray):
     return table
 
 
+#: Step tolerance of the knee fits inside the heading search (the final fit keeps its own
+#: 1e-7 rad): the search compares the fits' costs, and a cost is stationary at its fit's optimum,
+#: so stopping at a 1e-6 rad step changes a cost by ~1e-9 of itself (measured on a 92-s walk)
+#: and the heading found by ~1e-9 deg, far below the search's own 0.2 deg tolerance, at 1-3
+#: fewer iterations per fit.
+_SEARCH_TOL_RAD = 1e-6
+
+
+def _search_start(fits: list[tuple[float, np.ndarray]], delta: float) -> np.ndarray | None:
+    """Starting knee trajectory for the fit at heading ``delta``: linear in the heading through
+    the fits at the two nearest headings already tried (the knee angle varies smoothly with the
+    heading), the nearest one's when only one was tried, the fit's default with none."""
+    if not fits:
+        return None
+    near = sorted(fits, key=lambda f: abs(f[0] - delta))
+    if len(near) == 1 or near[0][0] == near[1][0]:
+        return near[0][1]
+    (d0, q0), (d1, q1) = near[0], near[1]
+    return q0 + (q1 - q0) * ((delta - d0) / (d1 - d0))
+
+
 class InverseKinematics(Stage):
     """Joint angles from calibrated (pre-rotated) sensor orientations.
 
@@ -208,7 +230,8 @@ class InverseKinematics(Stage):
     def run(self, model: Any, orientations: Any, *, gyro_rad_s: np.ndarray | None = None,
             acc_m_s2: np.ndarray | None = None,
             static_window_s: tuple[float, float] | None = None) -> InverseKinematics:
-        """Solve IK frame by frame; results in ``coordinates_``, ``failures_``, ``report_``.
+        """Solve IK frame by frame; results in ``coordinates_``, ``failures_``, ``report_``
+        (seconds spent per part in ``timings_s_``).
 
         Parameters
         ----------
@@ -223,6 +246,11 @@ class InverseKinematics(Stage):
         """
         osim = opensim()
         cfg = self.config
+        stage_start = _time.perf_counter()
+        # wall-clock seconds of the stage's parts (``stage``, ``solve``, ``thighless`` and its
+        # ``thighless_*`` parts summed over legs), for benchmarks; kept out of the report, which
+        # describes the result
+        self.timings_s_: dict[str, float] = {}
         if isinstance(model, (str, Path)):
             model = load_model(model, imu_frames=False)  # ValidationError for unreadable files
         else:
@@ -281,8 +309,10 @@ class InverseKinematics(Stage):
                                       expected="pelvis_imu and tibia_*_imu accelerations",
                                       actual="missing" if acc is None else f"labels {used}")
             if can:
+                tic = _time.perf_counter()
                 thigh_cols, quats = self._thighless(model, frames, t, labels, quats, gyro, acc, sides,
                                                     static_window_s)
+                self.timings_s_["thighless"] = _time.perf_counter() - tic
             else:
                 log.warning("no thigh sensor and no accelerations: orientation-only IK is "
                             "ill-posed at hip and knee (expect a crouch)")
@@ -358,6 +388,7 @@ class InverseKinematics(Stage):
             values, max_err, failures, names = self._solve_opensim(
                 model, model_labels, weights, t, all_q, ref_q, bad)
         elapsed = _time.perf_counter() - start
+        self.timings_s_["solve"] = elapsed
         self.model_ = model
         self.coordinates_ = pd.DataFrame(values, index=pd.Index(t, name="time"), columns=names)
         self.max_orientation_error_deg_ = pd.Series(max_err, index=self.coordinates_.index)
@@ -386,6 +417,7 @@ class InverseKinematics(Stage):
             "unconverged_first_frames": self.unconverged_frames_[:100],
             "failures": failures, "config": asdict(cfg),
         }
+        self.timings_s_["stage"] = _time.perf_counter() - stage_start
         return self
 
     # ------------------------------------------------------------------------------------
@@ -462,19 +494,23 @@ class InverseKinematics(Stage):
             which = [model_labels[i] for i in range(len(model_labels)) if not np.all(np.isfinite(all_q[k, i]))]
             failures.append({"frame": int(k), "time_s": float(t[k]), "kind": "failed",
                              "reason": "non-finite orientation: " + ", ".join(which)})
-        for k in good:
+        e_good = max_err[good]
+        for k in good[~(np.isfinite(e_good) & (e_good <= cfg.max_orientation_error_deg))]:  # the few large ones
             e = max_err[k]
-            if not np.isfinite(e) or e > cfg.max_orientation_error_deg:
-                failures.append({"frame": int(k), "time_s": float(t[k]), "kind": "large_error",
-                                 "reason": f"orientation error {e:.1f} deg > {cfg.max_orientation_error_deg:g} deg"})
+            failures.append({"frame": int(k), "time_s": float(t[k]), "kind": "large_error",
+                             "reason": f"orientation error {e:.1f} deg > {cfg.max_orientation_error_deg:g} deg"})
         failures.sort(key=lambda f: f["frame"])
         return values, max_err, failures, names
+
+    def _add_time(self, key: str, since: float) -> None:
+        self.timings_s_[key] = self.timings_s_.get(key, 0.0) + _time.perf_counter() - since
 
     # ------------------------------------------------------------------------------------
     def _thighless(self, model, frames, t, labels, quats, gyro, acc, sides, static_window_s):
         cfg = self.config
         dt = float(np.median(np.diff(t)))
-        model.initSystem()
+        # no system needed: frames are read in their base frames, knee tables by batched FK (or
+        # by OpenSim in knee_geometry, which then builds its own)
 
         def sensor(lab):
             j = labels.index(lab)
@@ -489,6 +525,10 @@ class InverseKinematics(Stage):
                         finite=finite & np.all(np.isfinite(acc[:, j]), axis=1) & np.all(np.isfinite(g), axis=1))
 
         pel = sensor("pelvis_imu")
+        try:  # one batched-FK reading of the model for both knees' tables
+            kin = BatchKinematics.from_model(model)
+        except ValidationError:
+            kin = None  # knee_geometry tabulates with OpenSim
         anchor = None
         if static_window_s is not None:
             anchor = (t >= static_window_s[0]) & (t <= static_window_s[1])
@@ -497,17 +537,21 @@ class InverseKinematics(Stage):
         for side in sides:
             lab = f"tibia_{side}_imu"
             sh = sensor(lab)
-            geo = knee_geometry(model, sh["body"])
+            tic = _time.perf_counter()
+            geo = knee_geometry(model, sh["body"], kinematics=kin)
+            self._add_time("thighless_knee_geometry", tic)
             valid = pel["finite"] & sh["finite"]
             fit_kw = dict(accel_sigma_m_s2=cfg.thighless_accel_sigma_m_s2,
                           qdd_sigma_rad_s2=cfg.thighless_qdd_sigma_rad_s2,
                           anchor_sigma_rad=np.radians(cfg.thighless_anchor_sigma_deg))
 
-            def measure(delta, sl=slice(None), sh=sh, geo=geo):
-                return shank_measurement(
+            def measurement(sl=slice(None), sh=sh, geo=geo):
+                # the shank's heading offset enters one term only: the rest is computed once
+                # per range of samples, not once per searched heading
+                return HeadingShiftedMeasurement(
                     geo, pelvis_rot=pel["rot"][sl], pelvis_mount=pel["mount"], pelvis_acc=pel["acc"][sl],
                     pelvis_gyro=pel["gyro"][sl], pelvis_sensor_pos_m=pel["pos"],
-                    shank_rot=heading_rotation(-delta) * sh["rot"][sl], shank_mount=sh["mount"],
+                    shank_rot=sh["rot"][sl], shank_mount=sh["mount"],
                     shank_acc=sh["acc"][sl], shank_gyro=sh["gyro"][sl], shank_sensor_pos_m=sh["pos"], dt=dt)
 
             delta, search = 0.0, {}
@@ -516,19 +560,25 @@ class InverseKinematics(Stage):
                 stop = min(len(t), start + int(round(cfg.thighless_heading_search_s / dt)))
                 sl = slice(max(0, start - int(round(0.5 / dt))), stop)
                 anc = None if anchor is None else anchor[sl]
-                warm = {}
+                fits: list[tuple[float, np.ndarray]] = []
+                measure_search = measurement(sl)
 
-                def cost(d, sl=sl, anc=anc, geo=geo, valid=valid, warm=warm, measure=measure):
-                    q, info = fit_knee_angle(geo, measure(d, sl), dt, anchor=anc, valid=valid[sl],
-                                             q0=warm.get("q"), **fit_kw)
-                    warm["q"] = q
+                def cost(d, anc=anc, geo=geo, valid=valid[sl], fits=fits, measure=measure_search):
+                    q, info = fit_knee_angle(geo, measure(d), dt, anchor=anc, valid=valid,
+                                             q0=_search_start(fits, d), tolerance_rad=_SEARCH_TOL_RAD,
+                                             **fit_kw)
+                    fits.append((float(d), q))
                     return info["cost"]
 
                 if sl.stop - sl.start >= 5:
+                    tic = _time.perf_counter()
                     found, search = relative_heading(cost, np.radians(cfg.thighless_heading_search_deg))
+                    self._add_time("thighless_heading_search", tic)
                     search["found_deg"] = float(np.degrees(found))
                     delta = found if abs(np.degrees(found)) >= cfg.thighless_heading_min_deg else 0.0
-            q, info = fit_knee_angle(geo, measure(delta), dt, anchor=anchor, valid=valid, **fit_kw)
+            tic = _time.perf_counter()
+            q, info = fit_knee_angle(geo, measurement()(delta), dt, anchor=anchor, valid=valid, **fit_kw)
+            self._add_time("thighless_knee_fit", tic)
             rot_fix = heading_rotation(-delta)
             femur = thigh_orientation(geo, rot_fix * sh["rot"], q)
             fem_frame = frames.get(f"femur_{side}_imu")

@@ -29,6 +29,7 @@ from scipy.optimize import minimize_scalar
 
 from biofatigue._opensim import opensim
 from biofatigue.errors import ValidationError
+from biofatigue.model import BatchKinematics
 
 
 @dataclass
@@ -84,8 +85,14 @@ def _base_body(frame) -> str:
     return frame.findBaseFrame().getName()
 
 
-def knee_geometry(model, tibia_body: str, *, step_deg: float = 0.5, margin_deg: float = 10.0) -> KneeGeometry:
+def knee_geometry(model, tibia_body: str, *, step_deg: float = 0.5, margin_deg: float = 10.0,
+                  kinematics: BatchKinematics | None = None) -> KneeGeometry:
     """Tabulate the knee of ``tibia_body`` (its parent joint) from the model by FK.
+
+    The table is computed for the whole grid at once by batched forward kinematics
+    (:class:`biofatigue.model.BatchKinematics`: the model's own joints and couplers, poses within
+    1e-9 of OpenSim's), or point by point by OpenSim when the model has a joint that
+    ``BatchKinematics`` cannot evaluate.
 
     Parameters
     ----------
@@ -97,6 +104,9 @@ def knee_geometry(model, tibia_body: str, *, step_deg: float = 0.5, margin_deg: 
         Step of the knee-angle table (deg).
     margin_deg
         How far the table extends beyond the knee coordinate's range on each side (deg).
+    kinematics
+        ``BatchKinematics`` of ``model`` when the caller has one (both knees of a model share
+        it); built here otherwise.
 
     Returns
     -------
@@ -125,7 +135,6 @@ def knee_geometry(model, tibia_body: str, *, step_deg: float = 0.5, margin_deg: 
     if hip is None:
         raise ValidationError("no joint moves the thigh body", column=femur)
     pelvis = _base_body(hip.getParentFrame())
-    state = model.initSystem()
     cset = model.getCoordinateSet()
     # the knee's independent coordinate(s): those not set by a coupler constraint
     dependents = {}
@@ -147,10 +156,49 @@ def knee_geometry(model, tibia_body: str, *, step_deg: float = 0.5, margin_deg: 
     grid = np.arange(lo - np.radians(margin_deg), hi + np.radians(margin_deg) + 1e-12, np.radians(step_deg))
     hip_child = hip.getChildFrame()
     bodies = model.getBodySet()
-    tib, fem = bodies.get(tibia_body), bodies.get(femur)
     coupled = [(cset.get(d), ind, f) for d, (ind, f) in dependents.items() if free[0] in ind]
+    try:
+        kin = kinematics if kinematics is not None else BatchKinematics.from_model(model)
+        h, rv = _knee_table(kin, free[0], tibia_body, femur, grid)
+        hip_in_pelvis = kin.joint_of(femur).parent_offset[1].copy()  # the hip's parent frame origin
+    except ValidationError:  # a joint batched FK cannot evaluate: OpenSim, one knee angle at a time
+        state = model.initSystem()
+        h, rv = _knee_table_opensim(model, state, coord, coupled, hip_child, bodies.get(tibia_body),
+                                    bodies.get(femur), grid)
+        model.realizePosition(state)
+        hp = hip.getParentFrame().findStationLocationInAnotherFrame(state, osim.Vec3(0.0), bodies.get(pelvis))
+        hip_in_pelvis = np.array([hp.get(0), hp.get(1), hp.get(2)])
+    return KneeGeometry(
+        side=tibia_body.rsplit("_", 1)[-1], coordinate=free[0], default_rad=coord.getDefaultValue(),
+        range_rad=(lo, hi), hip_in_pelvis_m=hip_in_pelvis,
+        femur_body=femur, tibia_body=tibia_body, pelvis_body=pelvis,
+        _h=(h_spline := make_interp_spline(grid, h, k=5)), _r=make_interp_spline(grid, rv, k=3),
+        _h_pp=_ppoly(h_spline))
+
+
+def _knee_table(kin: BatchKinematics, knee: str, tibia: str, femur: str, grid: np.ndarray):
+    """H(q) (the hip joint's child frame origin in the tibia frame) and the rotation vectors of
+    R_FT(q) over the knee-angle grid, by batched FK: the knee coordinate on the grid, the
+    coordinates coupled to it from their couplers, every other coordinate at its default."""
+    i = kin.coordinate_names.index(knee)
+    q = np.tile(kin.default_values, (len(grid), 1))
+    q[:, i] = grid
+    for c in kin.couplers:
+        if c.independent == i:
+            q[:, c.dependent] = c.scale * c.function.value(grid)
+    pose = kin.body_transforms(q, [tibia, femur])
+    (r_t, p_t), (r_f, p_f) = pose[tibia], pose[femur]
+    p_hip = p_f + r_f @ kin.joint_of(femur).child_offset[1]
+    h = np.einsum("tji,tj->ti", r_t, p_hip - p_t)
+    rv = Rotation.from_matrix(np.swapaxes(r_f, 1, 2) @ r_t).as_rotvec()
+    return h, rv
+
+
+def _knee_table_opensim(model, state, coord, coupled, hip_child, tib, fem, grid: np.ndarray):
+    """:func:`_knee_table` by OpenSim forward kinematics, one knee angle at a time."""
+    osim = opensim()
     h = np.empty((len(grid), 3))
-    rv = np.empty((len(grid), 3))
+    quat = np.empty((len(grid), 4))
     for k, q in enumerate(grid):
         coord.setValue(state, float(q), False)
         for dep, ind, f in coupled:
@@ -161,17 +209,9 @@ def knee_geometry(model, tibia_body: str, *, step_deg: float = 0.5, margin_deg: 
         x_ft = tib.findTransformBetween(state, fem)  # keep the parent alive (SWIG lifetimes)
         r_ft = x_ft.R()
         qt = r_ft.convertRotationToQuaternion()
-        rv[k] = Rotation.from_quat([qt.get(0), qt.get(1), qt.get(2), qt.get(3)], scalar_first=True).as_rotvec()
+        quat[k] = (qt.get(0), qt.get(1), qt.get(2), qt.get(3))
     coord.setValue(state, coord.getDefaultValue(), False)
-    pf = hip.getParentFrame()
-    model.realizePosition(state)
-    hp = pf.findStationLocationInAnotherFrame(state, osim.Vec3(0.0), bodies.get(pelvis))
-    return KneeGeometry(
-        side=tibia_body.rsplit("_", 1)[-1], coordinate=free[0], default_rad=coord.getDefaultValue(),
-        range_rad=(lo, hi), hip_in_pelvis_m=np.array([hp.get(0), hp.get(1), hp.get(2)]),
-        femur_body=femur, tibia_body=tibia_body, pelvis_body=pelvis,
-        _h=(h_spline := make_interp_spline(grid, h, k=5)), _r=make_interp_spline(grid, rv, k=3),
-        _h_pp=_ppoly(h_spline))
+    return h, Rotation.from_quat(quat, scalar_first=True).as_rotvec()  # one conversion for the grid
 
 
 def _band_add(band: np.ndarray, a: int, b: int, values: np.ndarray) -> None:
@@ -264,6 +304,51 @@ def shank_measurement(geometry: KneeGeometry, *, pelvis_rot: Rotation, pelvis_mo
     return ShankMeasurement(w_t, a_t, acc_tib - rel)
 
 
+class HeadingShiftedMeasurement:
+    """:func:`shank_measurement` for shank orientations turned about the vertical, computed once.
+
+    Only the sacrum sensor's hip-centre acceleration, moved into the tibia frame, depends on a
+    shank heading offset ``delta`` (the shank orientations rotated by ``-delta`` about ground
+    vertical): ``R_tibia^T H(delta) R_pelvis a_hip``. Everything else (the shank's angular rate
+    and its derivative, the tibia-origin acceleration, ``R_pelvis a_hip`` in ground) is computed
+    once, so each heading costs one rotation about y and one rotation into the tibia frame.
+
+    Parameters
+    ----------
+    geometry, pelvis_rot, pelvis_mount, pelvis_acc, pelvis_gyro, pelvis_sensor_pos_m,
+    shank_rot, shank_mount, shank_acc, shank_gyro, shank_sensor_pos_m, dt
+        As :func:`shank_measurement` (``shank_rot``: the uncorrected shank orientations).
+
+    Examples
+    --------
+    >>> meas = HeadingShiftedMeasurement(geo, **signals)(np.radians(3.0))  # doctest: +SKIP
+    """
+
+    def __init__(self, geometry: KneeGeometry, *, pelvis_rot: Rotation, pelvis_mount: Rotation,
+                 pelvis_acc: np.ndarray, pelvis_gyro: np.ndarray, pelvis_sensor_pos_m: np.ndarray,
+                 shank_rot: Rotation, shank_mount: Rotation, shank_acc: np.ndarray,
+                 shank_gyro: np.ndarray, shank_sensor_pos_m: np.ndarray, dt: float) -> None:
+        w_t = shank_mount.apply(shank_gyro)
+        a_t = np.gradient(w_t, dt, axis=0)
+        self.omega_rad_s, self.alpha_rad_s2 = w_t, a_t
+        self.tibia_m_s2 = _point_acc_in_body(shank_mount.apply(shank_acc), w_t, a_t,
+                                             -np.asarray(shank_sensor_pos_m))
+        w_p = pelvis_mount.apply(pelvis_gyro)
+        a_p = np.gradient(w_p, dt, axis=0)
+        acc_hip = _point_acc_in_body(pelvis_mount.apply(pelvis_acc), w_p, a_p,
+                                     geometry.hip_in_pelvis_m - np.asarray(pelvis_sensor_pos_m))
+        self.hip_ground_m_s2 = pelvis_rot.apply(acc_hip)
+        self.ground_to_tibia = np.swapaxes(shank_rot.as_matrix(), 1, 2)
+
+    def __call__(self, delta_rad: float) -> ShankMeasurement:
+        """The measurement with the shank orientations rotated by ``-delta_rad`` about y."""
+        c, s = np.cos(delta_rad), np.sin(delta_rad)
+        g = self.hip_ground_m_s2
+        turned = np.stack([c * g[:, 0] + s * g[:, 2], g[:, 1], c * g[:, 2] - s * g[:, 0]], axis=1)
+        rel = np.einsum("tij,tj->ti", self.ground_to_tibia, turned)
+        return ShankMeasurement(self.omega_rad_s, self.alpha_rad_s2, self.tibia_m_s2 - rel)
+
+
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Row-wise cross product of (N, 3) arrays (np.cross's axis handling costs more than the
     arithmetic at these sizes)."""
@@ -284,21 +369,32 @@ def _ppoly(spline: BSpline) -> PPoly:
 def _value_and_derivatives(pp: PPoly, x: np.ndarray, n: int) -> list[np.ndarray]:
     """A spline's value and first ``n`` derivatives at ``x`` (inside its breakpoints) from one
     interval search, by Horner's rule on its piecewise-polynomial form (the B-spline's own
-    polynomials, to rounding; one pass instead of n + 1 B-spline evaluations)."""
+    polynomials, to rounding).
+
+    All derivatives come from one Horner pass (repeated synthetic division: ``p_j`` holds the
+    j-th derivative over j!), about half the arithmetic of one pass per derivative.
+    """
     c, brk = pp.c, pp.x
     i = np.clip(np.searchsorted(brk, x, side="right") - 1, 0, c.shape[1] - 1)
     dx = (x - brk[i])[:, None]
-    coef = c[:, i]                      # (order + 1, N, 3), highest power first
-    k = coef.shape[0] - 1
-    out = []
-    for d in range(n + 1):
-        # d-th derivative: sum_m c_m * (k - m)! / (k - m - d)! * dx^(k - m - d)
-        acc = np.zeros_like(coef[0])
-        for m in range(k - d + 1):
-            p = k - m
-            fac = float(np.prod(np.arange(p - d + 1, p + 1))) if d else 1.0
-            acc = acc * dx + fac * coef[m]
-        out.append(acc)
+    # (order + 1, N, 3), highest power first; np.take on the interval-major copy is ~10x
+    # faster than fancy indexing the middle axis
+    coef = np.moveaxis(np.take(np.ascontiguousarray(np.moveaxis(c, 1, 0)), i, axis=0), 0, 1)
+    p = [coef[0].copy()] + [None] * n   # p[j] stays zero (None) until coefficient j is reached
+    for m in range(1, coef.shape[0]):
+        for j in range(min(m, n), 0, -1):
+            if p[j] is None:
+                p[j] = p[j - 1].copy()
+            else:
+                p[j] *= dx
+                p[j] += p[j - 1]
+        p[0] *= dx
+        p[0] += coef[m]
+    out, fac = [], 1.0
+    for j in range(n + 1):
+        fac *= max(j, 1)
+        v = np.zeros_like(p[0]) if p[j] is None else p[j]
+        out.append(v * fac if j > 1 else v)
     return out
 
 

@@ -30,6 +30,13 @@ over frames:
 3. Coordinates with a range wider than one turn (``pelvis_rotation`` widened for turns) are
    unwrapped over time starting from the branch nearest their default, as OpenSim's tracking
    from the previous frame gives.
+
+Work per iteration is kept to what the step needs (the results are those of the plain method
+to rounding): a frame whose proposed step already meets the tolerance gets its residuals only
+(its Jacobian at the new point would never be used); partial velocities are computed only for
+the coordinates being solved; in the joint-by-joint start, the rotations of the bodies above
+the joints being solved are computed once; systems of more than three unknowns are solved by
+LAPACK.
 """
 
 from __future__ import annotations
@@ -47,22 +54,23 @@ _TOL_RAD = 1e-5  # the step that reaches it leaves ~1e-10 rad (quadratic converg
 _MAX_ITER = 60
 
 
-def _skew(v: np.ndarray) -> np.ndarray:
-    z = np.zeros(v.shape[:-1])
-    return np.stack([np.stack([z, -v[..., 2], v[..., 1]], -1),
-                     np.stack([v[..., 2], z, -v[..., 0]], -1),
-                     np.stack([-v[..., 1], v[..., 0], z], -1)], -2)
+def _cross_columns(phi: np.ndarray, m: np.ndarray) -> np.ndarray:
+    """``[phi]x m``: phi (N, 3) crossed with each column of m (N, 3, k), elementwise (a batched
+    3x3 product costs several times more)."""
+    p0, p1, p2 = phi[:, 0, None], phi[:, 1, None], phi[:, 2, None]
+    m0, m1, m2 = m[:, 0], m[:, 1], m[:, 2]
+    return np.stack([p1 * m2 - p2 * m1, p2 * m0 - p0 * m2, p0 * m1 - p1 * m0], axis=1)
 
 
-def _left_jacobian_inverse(phi: np.ndarray) -> np.ndarray:
-    """(N, 3, 3) inverse left Jacobian of SO(3) at rotation vectors ``phi`` (N, 3)."""
+def _left_jacobian_inverse_times(phi: np.ndarray, m: np.ndarray) -> np.ndarray:
+    """``J_l^-1(phi) m``: the inverse left Jacobian of SO(3) at rotation vectors ``phi`` (N, 3),
+    ``I - [phi]x / 2 + c(theta) [phi]x^2``, applied to m (N, 3, k)."""
     th = np.linalg.norm(phi, axis=-1)
-    k = _skew(phi)
     small = th < 1e-6
     ths = np.where(small, 1.0, th)
     coef = np.where(small, 1.0 / 12.0, 1.0 / ths**2 - (1 + np.cos(ths)) / (2 * ths * np.sin(ths)))
-    k2 = phi[:, :, None] * phi[:, None, :] - (th**2)[:, None, None] * np.eye(3)  # [phi]x^2
-    return np.eye(3) - 0.5 * k + coef[:, None, None] * k2
+    km = _cross_columns(phi, m)
+    return m - 0.5 * km + coef[:, None, None] * _cross_columns(phi, km)
 
 
 def _log(r: np.ndarray) -> np.ndarray:
@@ -81,9 +89,15 @@ def _log(r: np.ndarray) -> np.ndarray:
 
 
 def _cholesky_solve(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Solve SPD systems a (N, n, n) x = b (N, n), vectorised over N (LAPACK's batched loop is
-    several microseconds per small system)."""
+    """Solve SPD systems a (N, n, n) x = b (N, n), vectorised over N.
+
+    Up to 3 unknowns by a Cholesky factorisation vectorised over N (LAPACK's batched loop costs
+    about a microsecond per system, more than the arithmetic); larger systems by LAPACK through
+    ``numpy.linalg.solve`` (16 unknowns: ~3.5x faster than the vectorised loop over columns).
+    """
     n = a.shape[1]
+    if n > 3:
+        return np.linalg.solve(a, b[..., None])[..., 0]
     low = np.zeros_like(a)
     for j in range(n):
         d = a[:, j, j] - np.einsum("tk,tk->t", low[:, j, :j], low[:, j, :j])
@@ -99,6 +113,19 @@ def _cholesky_solve(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     for j in range(n - 1, -1, -1):
         x[:, j] = (y[:, j] - np.einsum("tk,tk->t", low[:, j + 1:, j], x[:, j + 1:])) / low[:, j, j]
     return x
+
+
+def _euler_xyz(m: np.ndarray) -> np.ndarray:
+    """Body-fixed x-y-z angles (N, 3) of rotation matrices (N, 3, 3): ``m = Rx(a) Ry(b) Rz(c)``,
+    read from the matrix entries (scipy's conversion through quaternions costs ~5x more); within
+    0.1 deg of gimbal lock (``|b|`` near 90 deg) scipy's robust conversion."""
+    sb = np.clip(m[:, 0, 2], -1.0, 1.0)
+    ang = np.stack([np.arctan2(-m[:, 1, 2], m[:, 2, 2]), np.arcsin(sb), np.arctan2(-m[:, 0, 1], m[:, 0, 0])],
+                   axis=1)
+    near = np.abs(sb) > np.cos(np.radians(0.1))
+    if near.any():
+        ang[near] = Rotation.from_matrix(m[near]).as_euler("XYZ")
+    return ang
 
 
 @dataclass
@@ -163,12 +190,32 @@ class VectorisedIK:
             q[:, dep] = c.scale * c.function.value(q[:, c.independent])
         return q
 
+    def _moving(self, free: list[int]) -> set[int]:
+        """The free coordinates and the coupled coordinates that follow them."""
+        return set(free) | {d for d, c in self.dependent.items() if c.independent in free}
+
+    def _fixed_bodies(self, sensors: list[int], free: list[int]) -> list[str]:
+        """Bodies on the sensors' paths that ``free`` does not move, nearest the moving joints
+        (their rotations are computed once per solve instead of once per iteration)."""
+        moving = self._moving(free)
+        out = []
+        for i in sensors:
+            path = self.kin.path_to_ground(self.sensors[i].body)[::-1]  # from ground down
+            for k, j in enumerate(path):
+                if any(ci in moving for _, ci, _ in j.rotations):
+                    if k > 0:
+                        out.append(path[k - 1].child_body)
+                    break
+        return list(dict.fromkeys(out))
+
     def _residuals(self, q: np.ndarray, r_go: np.ndarray, sensors: list[int], free: list[int],
-                   jacobian: bool = True):
-        """Weighted residuals (T, 3k) and Jacobian (T, 3k, n) of the given sensors."""
+                   jacobian: bool = True, known: dict[str, np.ndarray] | None = None):
+        """Weighted residuals (T, 3k) and Jacobian (T, 3k, n) of the given sensors; ``known``:
+        rotations of bodies that ``free`` does not move (see :meth:`_fixed_bodies`)."""
         kin = self.kin
         bodies = list(dict.fromkeys(self.sensors[i].body for i in sensors))
-        rots = kin.body_rotations(q, bodies, partials=jacobian)
+        # partial velocities of the free coordinates and of those coupled to them only
+        rots = kin.body_rotations(q, bodies, partials=self._moving(free) if jacobian else False, known=known)
         col = {c: k for k, c in enumerate(free)}
         T = q.shape[0]
         res = np.empty((T, 3 * len(sensors)))
@@ -182,7 +229,7 @@ class VectorisedIK:
             sw = np.sqrt(s.weight)
             res[:, 3 * k:3 * k + 3] = sw * phi
             if jacobian:
-                a = -sw * (_left_jacobian_inverse(phi) @ np.swapaxes(r_gs, 1, 2))
+                a = -sw * _left_jacobian_inverse_times(phi, np.swapaxes(r_gs, 1, 2))
                 cols, ws = [], []
                 for ci, w in parts.items():
                     if ci in self.dependent:  # chain rule through the coupler
@@ -194,8 +241,11 @@ class VectorisedIK:
                         ws.append(w)
                 if cols:
                     block = a @ np.stack(ws, axis=2)
-                    for m, cc in enumerate(cols):
-                        jac[:, 3 * k:3 * k + 3, cc] += block[:, :, m]
+                    if len(set(cols)) == len(cols):  # only sensor k writes these rows: one assignment
+                        jac[:, 3 * k:3 * k + 3, cols] = block
+                    else:
+                        for m, cc in enumerate(cols):
+                            jac[:, 3 * k:3 * k + 3, cc] += block[:, :, m]
         return res, jac
 
     def _lm(self, base: np.ndarray, r_go: np.ndarray, sensors: list[int], free: list[int],
@@ -209,7 +259,16 @@ class VectorisedIK:
         T, n = x.shape
         lam = np.full(T, 1e-6)
         done = np.zeros(T, bool)
-        res, jac = self._residuals(self._full(x, base, free), r_go, sensors, free)
+        q_start = self._full(x, base, free)
+        fixed = self._fixed_bodies(sensors, free)
+        known_all = self.kin.body_rotations(q_start, fixed) if fixed else None
+
+        def residuals(q, rows, jacobian=True):
+            """Residuals at ``q`` of the frames ``rows`` (None: all)."""
+            known = known_all if rows is None or known_all is None else {b: r[rows] for b, r in known_all.items()}
+            return self._residuals(q, r_go if rows is None else r_go[rows], sensors, free, jacobian, known)
+
+        res, jac = residuals(q_start, None)
         cost = np.einsum("ti,ti->t", res, res)
         for it in range(max_iter):
             act = np.flatnonzero(~done)
@@ -220,19 +279,33 @@ class VectorisedIK:
             h = np.swapaxes(ja, 1, 2) @ ja
             g = np.einsum("tki,tk->ti", ja, ra)
             frozen = ((xa <= lo + 1e-12) & (g > 0)) | ((xa >= hi - 1e-12) & (g < 0))
-            d = np.einsum("tii->ti", h)
-            h = h + (lam[act, None] * d + 1e-12)[:, :, None] * np.eye(n)
-            if frozen.any():
-                h = np.where(frozen[:, :, None] | frozen[:, None, :], 0.0, h)
-                h = h + frozen[:, :, None] * np.eye(n)
+            diag = h.reshape(len(act), n * n)[:, ::n + 1]  # a view: damping added in place
+            diag += lam[act, None] * diag + 1e-12
+            fr = np.flatnonzero(frozen.any(axis=1))
+            if len(fr):  # a coordinate at its bound moving out: its row and column become identity
+                f = frozen[fr]
+                hf = np.where(f[:, :, None] | f[:, None, :], 0.0, h[fr])
+                hf.reshape(len(fr), n * n)[:, ::n + 1] += f
+                h[fr] = hf
                 g = np.where(frozen, 0.0, g)
             step = -_cholesky_solve(h, g)
             xn = np.clip(xa + step, lo, hi)
+            moved = np.max(np.abs(xn - xa), axis=1)
             qn = self._full(xn, base if full else base[act], free)
-            rn, jn = self._residuals(qn, r_go if full else r_go[act], sensors, free)
+            # a frame whose step meets the tolerance is done if the step is accepted, and keeps
+            # its current Jacobian if not: its Jacobian at the new point is never used
+            last = moved < tol
+            if not last.any():
+                rn, jn = residuals(qn, None if full else act)
+            else:
+                rn = np.empty_like(ra)
+                jn = np.empty_like(ja)  # rows of `last` frames stay unset: never read
+                more = np.flatnonzero(~last)
+                if len(more):
+                    rn[more], jn[more] = residuals(qn[more], act[more])
+                rn[last], _ = residuals(qn[last], act[last], jacobian=False)
             cn = np.einsum("ti,ti->t", rn, rn)
             ok = cn <= cost[act] * (1 + 1e-12) + 1e-30
-            moved = np.max(np.abs(xn - xa), axis=1)
             if full and ok.all():
                 x, res, jac, cost = xn, rn, jn, cn
             else:
@@ -306,7 +379,7 @@ class VectorisedIK:
         if flip:  # Rot(-a, -t) = Rot(a, t): a right-handed set for the decomposition
             a[:, 2] = -a[:, 2]
         m = a.T @ r_fm @ a
-        ang = Rotation.from_matrix(m).as_euler("XYZ")
+        ang = _euler_xyz(m)
         if flip:
             ang[:, 2] = -ang[:, 2]
         for k, (_, c, f) in enumerate(rot):

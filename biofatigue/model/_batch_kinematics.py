@@ -33,7 +33,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Collection, Sequence
 
 import numpy as np
 
@@ -163,6 +163,20 @@ def axis_rotation(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
     return _EYE + s * k + (1.0 - c) * (k @ k)
 
 
+def _unit_rotation(unit: int, angle: np.ndarray) -> np.ndarray:
+    """(T, 3, 3) rotations about coordinate axis ``unit`` (0, 1, 2) by ``angle`` (T,) rad: the
+    four non-trivial entries set directly (Rodrigues' matrix products cost several times more)."""
+    a, b = (unit + 1) % 3, (unit + 2) % 3
+    c, s = np.cos(angle), np.sin(angle)
+    r = np.zeros((len(angle), 3, 3))
+    r[:, unit, unit] = 1.0
+    r[:, a, a] = c
+    r[:, b, b] = c
+    r[:, b, a] = s
+    r[:, a, b] = -s
+    return r
+
+
 def _transform_of(frame: Any) -> tuple[np.ndarray, np.ndarray]:
     """(R, p) of an OpenSim frame in its base frame (offset frames) as numpy."""
     x = frame.findTransformInBaseFrame()
@@ -175,6 +189,11 @@ def _transform_of(frame: Any) -> tuple[np.ndarray, np.ndarray]:
 def _times_constant(r: np.ndarray, m: np.ndarray) -> np.ndarray:
     """(T, 3, 3) @ (3, 3) as one BLAS call."""
     return (r.reshape(-1, 3) @ m).reshape(r.shape)
+
+
+def _is_identity(r: np.ndarray) -> bool:
+    """Whether a constant rotation is exactly the identity (its product would change nothing)."""
+    return bool(np.array_equal(r, _EYE))
 
 
 def _vec(v: Any) -> np.ndarray:
@@ -214,17 +233,20 @@ class JointDefinition:
     rotations: list[tuple[np.ndarray, int, _Function]] = field(default_factory=list)
     translations: list[tuple[np.ndarray, int, _Function]] = field(default_factory=list)
 
-    def rotation(self, q: np.ndarray, partials: bool = False):
+    def rotation(self, q: np.ndarray, partials: bool | Collection[int] = False):
         """``R_FM`` (T, 3, 3) for coordinate array ``q`` (T, n); with ``partials`` also the
         angular velocity in F per unit rate of the joint's coordinates: ``(indices, W)`` with
-        W (T, 3, m), column k for coordinate ``indices[k]``."""
+        W (T, 3, m), column k for coordinate ``indices[k]``. ``partials`` may name the
+        coordinate indices wanted (the others are skipped)."""
         T = q.shape[0]
         r = None
         cols: list[int] = []
         ws: list[np.ndarray] = []
+        on = partials is not None and partials is not False
+        wanted = None if isinstance(partials, bool) else partials
         for axis, ci, fn, unit in self._active():
             x = q[:, ci] if ci >= 0 else np.zeros(T)
-            if partials and ci >= 0:
+            if on and ci >= 0 and (wanted is None or ci in wanted):
                 w = (r[:, :, unit] if unit >= 0 else r @ axis) if r is not None else np.broadcast_to(axis, (T, 3))
                 w = w * fn.derivative(x)[:, None]
                 if ci in cols:
@@ -234,7 +256,7 @@ class JointDefinition:
                     ws.append(w)
             ang = fn.value(x)
             if r is None:
-                r = axis_rotation(axis, ang)
+                r = _unit_rotation(unit, ang) if unit >= 0 else axis_rotation(axis, ang)
             elif unit >= 0:  # right-multiply by an elementary rotation: two columns mix
                 a, b = (unit + 1) % 3, (unit + 2) % 3
                 c, s = np.cos(ang)[:, None], np.sin(ang)[:, None]
@@ -245,7 +267,7 @@ class JointDefinition:
                 r = r @ axis_rotation(axis, ang)
         if r is None:
             r = np.broadcast_to(_EYE, (T, 3, 3)).copy()
-        if not partials:
+        if not on:
             return r
         return r, (cols, np.stack(ws, axis=2) if ws else np.zeros((T, 3, 0)))
 
@@ -545,9 +567,13 @@ class BatchKinematics:
             return {b: out[b] for b in bodies}
         return out
 
-    def body_rotations(self, q: Any, bodies: Sequence[str], partials: bool = False):
+    def body_rotations(self, q: Any, bodies: Sequence[str], partials: bool | Collection[int] = False,
+                       known: dict[str, np.ndarray] | None = None):
         """Rotations only (cheaper); with ``partials`` also, per body, the ground angular
-        velocity per unit rate of each coordinate on its path.
+        velocity per unit rate of each coordinate on its path (``partials`` a collection of
+        coordinate indices: of those coordinates only). ``known``: body -> (T, 3, 3) rotations
+        already computed for this ``q``, used as given (their partials are taken as zero: give
+        only bodies that no coordinate named in ``partials`` moves).
 
         Returns
         -------
@@ -555,17 +581,27 @@ class BatchKinematics:
             body -> (T, 3, 3), or with ``partials`` body -> ``((T, 3, 3), {index: (T, 3)})``.
         """
         q = self._check(q)
-        need = self._needed(bodies)
+        need = self._needed(bodies, stop=known)
         T = q.shape[0]
+        if partials is None:
+            partials = False
         rot: dict[str, np.ndarray] = {}
         part: dict[str, dict[int, np.ndarray]] = {"ground": {}}
         for j in self.joints:
             if j.child_body not in need:
                 continue
-            r_gf = (_times_constant(rot[j.parent_body], j.parent_offset[0]) if j.parent_body in rot
-                    else np.broadcast_to(j.parent_offset[0], (T, 3, 3)))
-            if partials:
-                r_fm, (cols, w) = j.rotation(q, partials=True)
+            if known is not None and j.child_body in known:
+                rot[j.child_body] = known[j.child_body]
+                part[j.child_body] = {}
+                continue
+            if j.parent_body not in rot:
+                r_gf = np.broadcast_to(j.parent_offset[0], (T, 3, 3))
+            elif _is_identity(j.parent_offset[0]):  # most joint frames are not rotated
+                r_gf = rot[j.parent_body]
+            else:
+                r_gf = _times_constant(rot[j.parent_body], j.parent_offset[0])
+            if partials is not False:
+                r_fm, (cols, w) = j.rotation(q, partials=partials)
                 p = dict(part[j.parent_body])
                 if cols:
                     wg = r_gf @ w
@@ -574,8 +610,10 @@ class BatchKinematics:
                 part[j.child_body] = p
             else:
                 r_fm = j.rotation(q)
-            rot[j.child_body] = _times_constant(r_gf @ r_fm, j.child_offset[0].T)
-        if partials:
+            r_gm = r_gf @ r_fm
+            rot[j.child_body] = (r_gm if _is_identity(j.child_offset[0])
+                                 else _times_constant(r_gm, j.child_offset[0].T))
+        if partials is not False:
             return {b: (rot[b], part[b]) for b in bodies}
         return {b: rot[b] for b in bodies}
 
@@ -603,12 +641,14 @@ class BatchKinematics:
             out[:, k] = o + r @ np.asarray(p, dtype=float)
         return out
 
-    def _needed(self, bodies: Sequence[str] | None) -> set[str]:
+    def _needed(self, bodies: Sequence[str] | None, stop: Collection[str] | None = None) -> set[str]:
+        """Bodies to compute for ``bodies``: their paths to ground, or up to a body in ``stop``."""
         if bodies is None:
             return set(self.body_names)
         need: set[str] = set()
         for b in bodies:
-            if b == "ground":
-                continue
-            need.update(j.child_body for j in self.path_to_ground(b))
+            for j in self.path_to_ground(b) if b != "ground" else []:
+                need.add(j.child_body)
+                if stop is not None and j.child_body in stop:
+                    break
         return need

@@ -101,6 +101,50 @@ def _measurement(rec, cal, side, shank_heading_deg=0.0):
     return geo, meas
 
 
+def test_heading_shifted_measurement_is_shank_measurement_of_turned_shank(duo_case):
+    """The heading search's measurement, computed once for all headings, equals
+    shank_measurement with the shank orientations turned about the vertical."""
+    from biofatigue.ik._thighless import HeadingShiftedMeasurement
+
+    rec, cal = duo_case
+    frames = offset_frames(cal.model_)
+    lab, q = cal.orientations_.labels, cal.orientations_.quaternions
+
+    def parts(name):
+        _, qm, pos = frame_in_base(frames[name])
+        mount = Rotation.from_quat(qm, scalar_first=True)
+        j = lab.index(name)
+        return dict(rot=Rotation.from_quat(q[:, j], scalar_first=True) * mount.inv(), mount=mount, pos=pos,
+                    acc=rec.acc_m_s2[:, j], gyro=rec.gyro_rad_s[:, j])
+
+    p, t = parts("pelvis_imu"), parts("tibia_l_imu")
+    geo = knee_geometry(cal.model_, "tibia_l")
+    kw = dict(pelvis_mount=p["mount"], pelvis_acc=p["acc"], pelvis_gyro=p["gyro"], pelvis_sensor_pos_m=p["pos"],
+              shank_mount=t["mount"], shank_acc=t["acc"], shank_gyro=t["gyro"], shank_sensor_pos_m=t["pos"],
+              dt=1.0 / 64.0)
+    shifted = HeadingShiftedMeasurement(geo, pelvis_rot=p["rot"], shank_rot=t["rot"], **kw)
+    for delta_deg in (0.0, 7.5, -12.0):
+        d = np.radians(delta_deg)
+        ref = shank_measurement(geo, pelvis_rot=p["rot"],
+                                shank_rot=Rotation.from_rotvec([0.0, -d, 0.0]) * t["rot"], **kw)
+        got = shifted(d)
+        for a, b in ((got.omega_rad_s, ref.omega_rad_s), (got.alpha_rad_s2, ref.alpha_rad_s2),
+                     (got.relative_m_s2, ref.relative_m_s2)):
+            np.testing.assert_allclose(a, b, rtol=0, atol=1e-10)
+
+
+def test_vectorised_stage_is_repeatable(duo_case):
+    """Two runs of the default (vectorised, thigh-less) stage on the same input: the same angles,
+    bit for bit (no state carried between runs, no order-dependent sums)."""
+    rec, cal = duo_case
+    runs = [InverseKinematics(IKConfig(time_range_s=(0.0, 5.0))).run(
+        cal.model_, cal.orientations_, gyro_rad_s=rec.gyro_rad_s, acc_m_s2=rec.acc_m_s2,
+        static_window_s=cal.window_s_) for _ in range(2)]
+    assert runs[0].engine_ == "vectorised" and runs[0].thighless_
+    np.testing.assert_array_equal(runs[0].coordinates_.to_numpy(), runs[1].coordinates_.to_numpy())
+    assert set(runs[0].timings_s_) >= {"stage", "solve", "thighless", "thighless_heading_search"}
+
+
 def test_knee_fit_recovers_truth_and_needs_the_accelerations(duo_case):
     rec, cal = duo_case
     geo, meas = _measurement(rec, cal, "r")
@@ -130,6 +174,26 @@ def test_knee_geometry_matches_model_fk(ik_model):
     p = hip.findStationLocationInAnotherFrame(state, osim.Vec3(0.0), m.getBodySet().get("tibia_l"))
     np.testing.assert_allclose(geo.hip_in_tibia(np.array([q]))[0], [p.get(0), p.get(1), p.get(2)], atol=1e-6)
     assert geo.femur_body == "femur_l" and geo.pelvis_body == "pelvis" and geo.coordinate == "knee_angle_l"
+
+
+def test_knee_tables_by_batched_fk_match_opensim_fk(ik_model, monkeypatch):
+    """The knee tables come from batched FK; OpenSim's FK, point by point, is the fallback for
+    models batched FK cannot read: both give the same geometry."""
+    import biofatigue.ik._thighless as thighless
+
+    batched = knee_geometry(ik_model, "tibia_r")
+
+    def unreadable(*args, **kwargs):
+        raise ValidationError("joint type not supported by batched kinematics")
+
+    monkeypatch.setattr(thighless, "_knee_table", unreadable)
+    by_opensim = knee_geometry(ik_model, "tibia_r")
+    q = np.linspace(*batched.range_rad, 301)
+    np.testing.assert_allclose(batched.hip_in_tibia(q), by_opensim.hip_in_tibia(q), rtol=0, atol=1e-8)
+    np.testing.assert_allclose(batched.hip_in_tibia_dq(q), by_opensim.hip_in_tibia_dq(q), rtol=0, atol=1e-6)
+    np.testing.assert_allclose(batched.tibia_in_femur(q).as_rotvec(), by_opensim.tibia_in_femur(q).as_rotvec(),
+                               rtol=0, atol=1e-8)
+    np.testing.assert_allclose(batched.hip_in_pelvis_m, by_opensim.hip_in_pelvis_m, rtol=0, atol=1e-12)
 
 
 def test_head_and_wrist_sensors_are_not_used_by_default(duo_case):

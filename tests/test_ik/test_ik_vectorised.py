@@ -180,3 +180,40 @@ def test_real_opensense_walking_matches_opensim(real_case, unlock):
     for c in ("mtp_angle_r", "lumbar_extension") + (() if unlock else ("subtalar_angle_l",)):
         assert c in vec.report_["model_locked_kept"]
         assert np.ptp(vec.coordinates_[c].to_numpy()) == 0.0
+
+
+def test_jacobian_shortcuts_match_the_full_evaluation(duo_case):
+    """The engine's two shortcuts give the full evaluation's numbers: partial velocities of only
+    the coordinates being solved (the Jacobian's columns for them), and the rotations of bodies
+    that those coordinates do not move given instead of recomputed (the start pose's knee step)."""
+    from scipy.spatial.transform import Rotation
+
+    from biofatigue._opensim import opensim
+    from biofatigue.ik._vectorised import VectorisedIK
+    from biofatigue.model import offset_frames
+
+    rec, cal = duo_case
+    model = opensim().Model(cal.model_)
+    model.finalizeConnections()
+    frames = offset_frames(model)
+    labels = list(cal.orientations_.labels)
+    solver = VectorisedIK(model, labels, frames, {lab: 1.0 for lab in labels})
+    kin = solver.kin
+    q_obs = cal.orientations_.quaternions[::7]
+    r_go = Rotation.from_quat(q_obs.reshape(-1, 4), scalar_first=True).as_matrix().reshape(len(q_obs), -1, 3, 3)
+    rng = np.random.default_rng(0)
+    q = np.tile(kin.default_values, (len(r_go), 1))
+    q[:, solver.free] += rng.normal(scale=0.2, size=(len(r_go), len(solver.free)))
+    q = kin.apply_couplers(q)
+    shanks = [labels.index("tibia_r_imu"), labels.index("tibia_l_imu")]
+    knees = [kin.coordinate_names.index(c) for c in ("knee_angle_r", "knee_angle_l")]
+    res_all, jac_all = solver._residuals(q, r_go, shanks, solver.free)
+    res, jac = solver._residuals(q, r_go, shanks, knees)
+    np.testing.assert_array_equal(res, res_all)
+    np.testing.assert_allclose(jac, jac_all[:, :, [solver.free.index(c) for c in knees]], rtol=0, atol=1e-14)
+    fixed = solver._fixed_bodies(shanks, knees)
+    assert set(fixed) == {"femur_r", "femur_l"}
+    known = kin.body_rotations(q, fixed)
+    res_k, jac_k = solver._residuals(q, r_go, shanks, knees, known=known)
+    np.testing.assert_array_equal(res_k, res)
+    np.testing.assert_array_equal(jac_k, jac)
