@@ -164,3 +164,33 @@ def test_unsupported_joint_is_an_error_naming_it():
     model = _small_model(extra="EllipsoidJoint")
     with pytest.raises(ValidationError, match="j_h"):
         BatchKinematics.from_model(model)
+
+
+def test_partials_of_chosen_coordinates_and_known_bodies_equal_the_full_evaluation():
+    """``partials`` given as coordinate indices returns exactly those columns of the full
+    partials; bodies passed as ``known`` are used as given and their descendants come out the
+    same as without them."""
+    kin = BatchKinematics.from_model(load_model())
+    q = _random_q(kin, 7, seed=3)
+    names = kin.coordinate_names
+    bodies = ["pelvis", "femur_r", "tibia_r", "calcn_r"]
+    full = kin.body_rotations(q, bodies, partials=True)
+    chosen = {names.index("hip_flexion_r"), names.index("knee_angle_r"), names.index("ankle_angle_r")}
+    some = kin.body_rotations(q, bodies, partials=chosen)
+    for b in bodies:
+        np.testing.assert_array_equal(some[b][0], full[b][0])
+        assert set(some[b][1]) <= chosen
+        for ci, w in some[b][1].items():
+            np.testing.assert_allclose(w, full[b][1][ci], rtol=0, atol=1e-12)
+        # a chosen coordinate on the body's path has its partial (nonzero for a moving joint)
+        for ci in chosen & set(full[b][1]):
+            assert ci in some[b][1]
+    # the pelvis and femur known: the shank and foot below them are unchanged
+    known = {b: full[b][0] for b in ("pelvis", "femur_r")}
+    below = kin.body_rotations(q, ["tibia_r", "calcn_r"], partials=chosen - {names.index("hip_flexion_r")},
+                               known=known)
+    for b in ("tibia_r", "calcn_r"):
+        np.testing.assert_allclose(below[b][0], full[b][0], rtol=0, atol=1e-12)
+        np.testing.assert_allclose(below[b][1][names.index("knee_angle_r")], full[b][1][names.index("knee_angle_r")],
+                                   rtol=0, atol=1e-12)
+        assert names.index("hip_flexion_r") not in below[b][1]
