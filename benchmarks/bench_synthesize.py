@@ -9,6 +9,12 @@ per run, for the whole ``FatigueFusion.synthesize`` call and for its parts: the 
 (tempo encode, surrogate ID, CVAE, 3CC-lambda, FusionAE, surrogate FD, stance blending) and the
 post-processing (tempo decode, model ranges, OpenSim forward kinematics of the feet for the
 foot-skate measurement and fix). Model loading and file I/O are timed separately.
+
+Measured on the 2-core VM (65-s walk, 8329 frames at 128 Hz, one torch thread): 0.58 s = 112x
+real time (chain 0.46 s, post-processing 0.12 s) in the least loaded of three runs, with a 1-min
+load average of 5.5 from other work; the code before the whole-array stance steps, the
+unit-knot spline and the out= RK4 loop took 0.71 s (91x) in the same session (0.71 s, 92x, idle).
+Under heavier load both take up to 1.6x longer; their CPU times keep a ratio of 0.75-0.85.
 """
 
 from __future__ import annotations

@@ -29,21 +29,55 @@ from biofatigue.model import frame_kinematics
 FOOT_FRAMES: dict[str, tuple[str, str]] = {"right": ("calcn_r", "toes_r"), "left": ("calcn_l", "toes_l")}
 
 
+def interp_columns(x: np.ndarray, xp: np.ndarray, fp: np.ndarray) -> np.ndarray:
+    """(len(x), C) :func:`numpy.interp` of every column of ``fp`` (len(xp), C) at finite ``x``.
+
+    One pass for all columns with numpy's own arithmetic (``slope (x - xp[j]) + fp[j]`` between
+    knots, ``slope = (fp[j + 1] - fp[j]) / (xp[j + 1] - xp[j])``; a knot's value on it, the end
+    values beyond the ends), so the values are ``np.interp``'s, column by column (tested).
+
+    Parameters
+    ----------
+    x
+        Where to interpolate (finite).
+    xp
+        Increasing knots.
+    fp
+        Values at the knots, one column per series.
+
+    Returns
+    -------
+    numpy.ndarray
+        The interpolated values.
+    """
+    x = np.asarray(x, dtype=np.float64)
+    xp = np.asarray(xp, dtype=np.float64)
+    fp = np.asarray(fp, dtype=np.float64)
+    j = np.searchsorted(xp, x, side="right") - 1
+    jc = np.clip(j, 0, len(xp) - 1)
+    out = fp[jc]
+    between = (j >= 0) & (j < len(xp) - 1) & (xp[jc] != x)
+    if between.any():
+        k = j[between]
+        slope = (fp[k + 1] - fp[k]) / (xp[k + 1] - xp[k])[:, None]
+        out[between] = slope * (x[between] - xp[k])[:, None] + fp[k]
+    return out
+
+
 def at_stance_frames(values: np.ndarray, n_frames: int) -> np.ndarray:
     """(n_frames, C) values of one encoded stance (G, C) at its ``n_frames`` original frames."""
     g = values.shape[0]
     if n_frames <= g:
         return values[grid_positions(n_frames, g)]
     pos = np.arange(n_frames) * g / n_frames  # longer than the grid: read between the slots
-    return np.column_stack([np.interp(pos, np.arange(g), values[:, j]) for j in range(values.shape[1])])
+    return interp_columns(pos, np.arange(g), values)
 
 
 def to_stance_grid(values: np.ndarray, grid_frames: int) -> np.ndarray:
     """(grid_frames, C) of values (n, C) on one stance's original frames (linear in between)."""
     n = values.shape[0]
     pos = grid_positions(n, grid_frames) if n <= grid_frames else np.arange(n) * grid_frames / n
-    j = np.arange(grid_frames)
-    return np.column_stack([np.interp(j, pos, values[:, c]) for c in range(values.shape[1])])
+    return interp_columns(np.arange(grid_frames), pos, values)
 
 
 def taper(n_frames: int, frac: float) -> np.ndarray:
@@ -65,8 +99,12 @@ def blend(n_total: int, stances: list[tuple[int, int]], values: list[np.ndarray]
     c = values[0].shape[1]
     acc = np.zeros((n_total, c))
     weight = np.zeros(n_total)
+    windows: dict[int, np.ndarray] = {}  # stances of one length share their window
     for (start, stop), v in zip(stances, values):
-        w = taper(stop - start, taper_frac)
+        n = stop - start
+        w = windows.get(n)
+        if w is None:
+            w = windows[n] = taper(n, taper_frac)
         acc[start:stop] += w[:, None] * v
         weight[start:stop] += w
     out = np.full((n_total, c), np.nan)
@@ -84,8 +122,8 @@ def fill_gaps(values: np.ndarray, rate_hz: float, *, fade_s: float | None) -> np
     if idx.size == 0:
         return np.zeros_like(out)
     frames = np.arange(len(out))
-    for j in range(out.shape[1]):
-        out[~covered, j] = np.interp(frames[~covered], idx, out[idx, j])
+    if not covered.all():
+        out[~covered] = interp_columns(frames[~covered], idx, out[idx])
     if fade_s is not None:
         n_fade = max(1, int(round(fade_s * rate_hz)))
         first, last = idx[0], idx[-1]

@@ -44,10 +44,7 @@ from biofatigue.learn import (
     stances_in_model_form,
     StanceSet,
     mirror,
-    pelvis_angles,
     pelvis_rotation_matrix,
-    rotation_about_vertical,
-    canonical_heading,
 )
 from biofatigue.intensity import IntensityConfig, OdeConfig, simulate_many
 from biofatigue.tempo import TempoProfile, foot_rows
@@ -85,6 +82,11 @@ class SynthesisConfig:
         Fatigue intensity FI in [0, 1]: capacity floor u = 1 - FI (3CC-lambda).
     use_fusion_ae, use_intensity, use_tempo
         Module switches (Table II's ablations).
+    cvae_correction
+        The CVAE decoder's correction from (T_nf, z, L) on top of the label's fatigue profile
+        (the paper's decoder). False: the label's profile applied to the source's torques alone
+        (``--no-cvae-correction``; the correction is learned on the label's own subject's
+        stances only; z then plays no part). Both measured in ``biofatigue evaluate``.
     mode
         ``"residual"`` or ``"paper"`` (module doc).
     z
@@ -114,6 +116,7 @@ class SynthesisConfig:
     use_fusion_ae: bool = True
     use_intensity: bool = True
     use_tempo: bool = True
+    cvae_correction: bool = True
     mode: str = "residual"
     z: str = "sample"
     seed: int = 0
@@ -373,7 +376,8 @@ class FatigueFusion:
             if label == SOURCE_LABEL:  # the source's own non-fatigued state (intermediate fatigue)
                 out.append(np.array(t_nf, dtype=np.float64))
                 continue
-            out.append(cvae.generate(t_nf, label, mean=cfg.z == "mean", seed=cfg.seed + n).astype(np.float64))
+            out.append(cvae.generate(t_nf, label, mean=cfg.z == "mean", seed=cfg.seed + n,
+                                     correction=cfg.cvae_correction).astype(np.float64))
         return out
 
     def intensity(self, t_f: list[np.ndarray], batch: StanceBatch, src: SourceMotion,
@@ -405,8 +409,8 @@ class FatigueFusion:
         rows = np.unique(np.append(np.arange(0, n_total, k), n_total - 1))
         tables = []
         for load in loads:
-            real = [asm.at_stance_frames(mirror(t, T_COLUMNS) if m else t, b - a)
-                    for t, m, (a, b) in zip(load, batch.mirrored, batch.spans)]
+            real = [asm.at_stance_frames(t, b - a)
+                    for t, (a, b) in zip(_unmirrored(load, batch.mirrored, T_COLUMNS), batch.spans)]
             values, _ = asm.blend(n_total, batch.spans, real, cfg.taper_frac)
             values = asm.fill_gaps(values, src.sampling_rate_hz, fade_s=None)
             tables.append(pd.DataFrame(values[rows], index=src.motion.index[rows], columns=list(T_COLUMNS)))
@@ -416,16 +420,16 @@ class FatigueFusion:
         out = []
         for res in results:
             rc = np.ones((n_total, len(T_COLUMNS)))
-            for c in res.rc_d.columns:
-                rc[:, T_COLUMNS.index(c)] = np.interp(t_all, t_rows, res.rc_d[c].to_numpy())
-            per_stance = []
-            for m, (a, b) in zip(batch.mirrored, batch.spans):
-                g = asm.to_stance_grid(rc[a:b], self.frames_per_stance)
-                per_stance.append(np.abs(mirror(g, T_COLUMNS)) if m else g)
+            rc[:, [T_COLUMNS.index(c) for c in res.rc_d.columns]] = asm.interp_columns(
+                t_all, t_rows, res.rc_d.to_numpy(np.float64))
+            per_stance = np.stack([asm.to_stance_grid(rc[a:b], self.frames_per_stance) for a, b in batch.spans])
+            m = batch.mirrored
+            if m.any():
+                per_stance[m] = np.abs(mirror(per_stance[m], T_COLUMNS))
             info = {"fi": float(level), "floor_u": 1.0 - float(level),
                     "rc_d_min": {c: float(res.rc_d[c].min()) for c in res.rc_d.columns},
                     "target_load_clipped_share": res.clipped_fraction, "integrated_every_frames": k}
-            out.append((np.stack(per_stance), info))
+            out.append((per_stance, info))
         return out
 
     def fuse(self, inputs: list[np.ndarray], weights: np.ndarray, use_ae: bool) -> np.ndarray:
@@ -476,7 +480,9 @@ class FatigueFusion:
         info: dict[str, Any] = {}
         t_fp = t_f
         if cfg.use_intensity:
-            t_fp, info = self.intensity(t_f, batch, src, cfg, t_nf)
+            # with z = 0 the profiles' T_f^n are the mean decode the target load is made of: the
+            # CVAE is not run twice on the same input
+            t_fp, info = self.intensity(t_f, batch, src, cfg, None if cfg.z == "mean" else t_nf)
         w = self.stance_weights(batch, src, cfg)
         inputs = ([t_nf] + t_fp) if np.ndim(w) == 2 else t_fp
         t_fused = self.fuse(inputs, w, cfg.use_fusion_ae)
@@ -492,33 +498,26 @@ class FatigueFusion:
         """(N, G, 18) change of each stance in the source's own frame (un-mirrored, heading
         restored); the pelvis translations are left to the post-processing (0 here)."""
         ref = chain["q_nf_hat"] if cfg.mode == "residual" else batch.q
-        delta_c = chain["q_f"] - ref
+        q0 = batch.q
+        q1 = q0 + (chain["q_f"] - ref)
+        q0, q1 = _unmirrored(q0, batch.mirrored), _unmirrored(q1, batch.mirrored)
         rot = [Q_COLUMNS.index(c) for c in consts.PELVIS_ROTATIONS]
         tr = [Q_COLUMNS.index(c) for c in consts.PELVIS_TRANSLATIONS]
-        out = np.empty_like(delta_c)
-        for k in range(len(delta_c)):
-            q0, q1 = batch.q[k], batch.q[k] + delta_c[k]
-            if batch.mirrored[k]:
-                q0, q1 = mirror(q0, Q_COLUMNS), mirror(q1, Q_COLUMNS)
-            d = q1 - q0
-            turn = rotation_about_vertical(batch.heading_rad[k])
-            a0 = pelvis_angles(turn @ pelvis_rotation_matrix(np.deg2rad(q0[:, rot])))
-            a1 = pelvis_angles(turn @ pelvis_rotation_matrix(np.deg2rad(q1[:, rot])))
-            d[:, rot] = (np.rad2deg(a1 - a0) + 180.0) % 360.0 - 180.0
-            d[:, tr] = 0.0
-            out[k] = d
-        return out
+        d = q1 - q0
+        turn = _turns(batch.heading_rad)
+        a0 = _stance_pelvis_angles(turn, np.deg2rad(q0[..., rot]))
+        a1 = _stance_pelvis_angles(turn, np.deg2rad(q1[..., rot]))
+        d[..., rot] = (np.rad2deg(a1 - a0) + 180.0) % 360.0 - 180.0
+        d[..., tr] = 0.0
+        return d
 
     def stance_output(self, batch: StanceBatch, delta: np.ndarray) -> np.ndarray:
         """(N, G, 18) the synthesized stances in their canonical right-foot form."""
-        out = np.empty_like(delta)
-        for k in range(len(delta)):
-            q0 = mirror(batch.q[k], Q_COLUMNS) if batch.mirrored[k] else batch.q[k]
-            # the change was made in the source frame: bring it back into the stance's form
-            q_abs, _, _ = canonical_heading(q0, Q_COLUMNS, heading_rad=-batch.heading_rad[k])
-            q_new, _, _ = canonical_heading(q_abs + delta[k], Q_COLUMNS, heading_rad=batch.heading_rad[k])
-            out[k] = mirror(q_new, Q_COLUMNS) if batch.mirrored[k] else q_new
-        return out
+        q0 = _unmirrored(batch.q, batch.mirrored)
+        # the change was made in the source frame: bring it back into the stance's form
+        q_abs = _with_heading_removed(q0, -batch.heading_rad)
+        q_new = _with_heading_removed(q_abs + delta, batch.heading_rad)
+        return _unmirrored(q_new, batch.mirrored)
 
     def tempo_map(self, src: SourceMotion, cfg: SynthesisConfig, reference_foot: str):
         """Target durations for the motion's reference-foot stances (None: keep the source's)."""
@@ -575,11 +574,12 @@ class FatigueFusion:
         t0 = time.perf_counter()
         self.check_labels(cfg.labels)
         batch = self.encode(src)
-        ref_foot = "right" if src.stances("right") else "left"
+        valid = {f: src.stances(f) for f in FEET}
+        ref_foot = "right" if valid["right"] else "left"
         profile, tempo_used = self.tempo_map(src, cfg, ref_foot)
         ratio = 1.0
         if profile is not None:
-            own = [b - a for a, b in src.stances(ref_foot)]
+            own = [b - a for a, b in valid[ref_foot]]
             ratio = float(np.median(profile.stance_frames)) / float(np.median(own))
         chain = self.stance_chain(batch, src, cfg, tempo_ratio=ratio)
         delta = self.stance_change(batch, chain, cfg)
@@ -593,8 +593,8 @@ class FatigueFusion:
         motion.loc[:, list(Q_COLUMNS)] = src.q() + change
         # the torques T' on the motion's frames, in the source's frame (left stances un-mirrored)
 
-        t_real = [asm.at_stance_frames(mirror(t, T_COLUMNS) if m else t, b - a)
-                  for t, m, (a, b) in zip(chain["t"], batch.mirrored, batch.spans)]
+        t_real = [asm.at_stance_frames(t, b - a)
+                  for t, (a, b) in zip(_unmirrored(chain["t"], batch.mirrored, T_COLUMNS), batch.spans)]
         tq, _ = asm.blend(n_total, batch.spans, t_real, cfg.taper_frac)
         torques = pd.DataFrame(asm.fill_gaps(tq, rate, fade_s=None), index=src.motion.index,
                                columns=list(T_COLUMNS)).loc[:, list(JOINT_TORQUE_COLUMNS)]
@@ -603,7 +603,7 @@ class FatigueFusion:
         strides = {f: src.stances(f, valid_only=False) for f in FEET}
         reference = src.motion  # what the largest steps are compared with: the source at the output's tempo
         if profile is not None:
-            motion, torques, strides, reference = _retime(motion, torques, src, ref_foot, profile, strides)
+            motion, torques, strides, reference = _retime(motion, torques, src, valid[ref_foot], profile, strides)
         # the model's ranges, widened to what the source itself reaches (a walk leaves the
         # translations' nominal range; a user's coordinate past its range stays theirs)
         ranges = {c: (min(lo, float(src.motion[c].min())), max(hi, float(src.motion[c].max())))
@@ -677,14 +677,65 @@ class FatigueFusion:
         return out
 
 
-def _retime(motion: pd.DataFrame, torques: pd.DataFrame, src: SourceMotion, ref_foot: str, profile,
-            strides: dict[str, list[tuple[int, int]]]):
-    """Fatigue Tempo decode of the whole motion onto ``profile``'s stance and swing durations.
+# -- all stances at once ----------------------------------------------------------------------
+# Mirroring and the heading turns done for every stance in one array operation: the arithmetic of
+# biofatigue.learn's per-stance functions (rotation_about_vertical, pelvis_rotation_matrix,
+# pelvis_angles, canonical_heading) applied elementwise to the (N, G, ...) stack, with each
+# stance's angles unwrapped on their own, so that the values are those of the per-stance calls
+# (tests/test_fatiguefusion compares them bit for bit).
+
+def _unmirrored(x: np.ndarray, mirrored: np.ndarray, columns=Q_COLUMNS) -> np.ndarray:
+    """(N, G, C) stances with the mirrored ones mirrored back (a copy, float64)."""
+    out = np.array(x, dtype=np.float64)
+    if mirrored.any():
+        out[mirrored] = mirror(out[mirrored], columns)
+    return out
+
+
+def _turns(angle_rad: np.ndarray) -> np.ndarray:
+    """(N, 3, 3) :func:`biofatigue.learn.rotation_about_vertical` of each angle."""
+    c, s = np.cos(angle_rad), np.sin(angle_rad)
+    out = np.zeros((len(c), 3, 3))
+    out[:, 0, 0], out[:, 0, 2], out[:, 1, 1], out[:, 2, 0], out[:, 2, 2] = c, s, 1.0, -s, c
+    return out
+
+
+def _stance_pelvis_angles(turn: np.ndarray, angles_rad: np.ndarray) -> np.ndarray:
+    """(N, G, 3) :func:`biofatigue.learn.pelvis_angles` of
+    ``turn[n] @ pelvis_rotation_matrix(angles_rad[n])`` for every stance n (``turn`` (N, 3, 3),
+    ``angles_rad`` (N, G, 3) tilt, list, rotation in radians)."""
+    n, g = angles_rad.shape[:2]
+    r = turn[:, None] @ pelvis_rotation_matrix(angles_rad.reshape(-1, 3)).reshape(n, g, 3, 3)
+    angles = np.stack([np.arctan2(-r[..., 0, 1], r[..., 1, 1]),
+                       np.arcsin(np.clip(r[..., 2, 1], -1.0, 1.0)),
+                       np.arctan2(-r[..., 2, 0], r[..., 2, 2])], axis=-1)
+    return np.unwrap(angles, axis=1)
+
+
+def _with_heading_removed(q: np.ndarray, heading_rad: np.ndarray) -> np.ndarray:
+    """(N, G, 18) the coordinates :func:`biofatigue.learn.canonical_heading` gives for each stance
+    ``q[n]`` with the heading ``heading_rad[n]`` removed."""
+    rot = [Q_COLUMNS.index(c) for c in consts.PELVIS_ROTATIONS]
+    tr = [Q_COLUMNS.index(c) for c in consts.PELVIS_TRANSLATIONS]
+    turn = _turns(-np.asarray(heading_rad, np.float64))
+    new_angles = _stance_pelvis_angles(turn, np.deg2rad(q[..., rot]))
+    p = q[..., tr]
+    new_p = (p - p[:, :1]) @ np.swapaxes(turn, 1, 2)
+    new_p[..., 1] = p[..., 1]  # height stays absolute
+    out = np.array(q, dtype=np.float64)
+    out[..., rot] = np.rad2deg(new_angles)
+    out[..., tr] = new_p
+    return out
+
+
+def _retime(motion: pd.DataFrame, torques: pd.DataFrame, src: SourceMotion, stances: list[tuple[int, int]],
+            profile, strides: dict[str, list[tuple[int, int]]]):
+    """Fatigue Tempo decode of the whole motion onto ``profile``'s stance and swing durations
+    (``stances``: the reference foot's valid stances).
 
     Swings stay the profile's only where the source's gap is an ordinary swing (<= 2x its median
     swing); a longer gap (a turn, a pause) keeps its own length scaled by the stride-time ratio.
     """
-    stances = src.stances(ref_foot)
     frame_col = "__frame__"
     data = pd.concat([motion, torques.add_prefix("__t__"), src.motion.add_prefix("__src__")], axis=1)
     data[frame_col] = np.arange(len(motion), dtype=np.float64)
@@ -708,10 +759,11 @@ def _retime(motion: pd.DataFrame, torques: pd.DataFrame, src: SourceMotion, ref_
     rate = src.sampling_rate_hz
     index = pd.Index(src.time_s[0] + np.arange(n_new) / rate, name="time")
 
-    def new_frame(k):
-        return int(np.clip(np.searchsorted(orig_pos, k - 1e-9), 0, n_new))
+    def new_frames(pairs):
+        frames = np.clip(np.searchsorted(orig_pos, np.asarray(pairs, float).reshape(-1, 2) - 1e-9), 0, n_new)
+        return [(int(a), int(b)) for a, b in frames]
 
-    new_strides = {f: [(new_frame(a), new_frame(b)) for a, b in strides[f]] for f in strides}
+    new_strides = {f: new_frames(strides[f]) for f in strides}
     m = out[list(motion.columns)]
     m.index = index
     t = out[[f"__t__{c}" for c in torques.columns]]

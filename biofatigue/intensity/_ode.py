@@ -179,9 +179,11 @@ def _rk4(t: np.ndarray, tl: np.ndarray, y0: np.ndarray, f: np.ndarray, r: np.nda
          params: ThreeCCParameters, config: OdeConfig) -> np.ndarray:
     """Fixed-step classical Runge-Kutta of the 3CC on the sample grid (load linear in between).
 
-    The loads at every sub-step's start, middle and end, and the recovery rate each implies,
-    are computed for all steps at once before the loop, and the three pools are kept as
-    separate arrays, so that the loop (sequential by nature) does only the arithmetic.
+    The loads at every sub-step's start, middle and end, the recovery rate each implies and the
+    step sizes are computed for all steps at once before the loop, so that the loop (sequential
+    by nature) does only the arithmetic: on preallocated (3, J) arrays (the pools MA, MR, MF as
+    rows), each operation written into its place (``out=``), the same operations in the same
+    order as the textbook stages (so the same values to the bit).
     """
     n_j = tl.shape[1]
     ld, lr = params.ld, params.lr
@@ -199,34 +201,72 @@ def _rk4(t: np.ndarray, tl: np.ndarray, y0: np.ndarray, f: np.ndarray, r: np.nda
     lh = tl[step] + (a + 0.5 / n_sub) * slope
     l1 = tl[step] + (a + 1.0 / n_sub) * slope
     rest = config.rest_threshold
-    r0, rh, r1 = (np.where(x <= rest, rr * r, r) for x in (l0, lh, l1))
+    # (F, R_eff) per stage: times the (MA, MF) rows of the state, F MA and R_eff MF in one operation
+    f_all = np.broadcast_to(f, l0.shape)
+    fr0, frh, fr1 = (np.stack([f_all, np.where(x <= rest, rr * r, r)], axis=1) for x in (l0, lh, l1))
     h_all = (dt_all / n_sub_all)[step]
-    last = np.cumsum(n_sub_all) - 1        # the sub-step that ends each sample interval
-
-    def rhs(y, tli, r_eff, k):
-        ma = y[0]
-        need = tli - ma
-        # controller(): LD min(TL - MA, MR) while MA < TL, else LR (TL - MA)
-        c = np.where(ma < tli, ld * np.minimum(need, y[1]), lr * need)
-        fa, rf = f * ma, r_eff * y[2]
-        k[0], k[1], k[2] = c - fa, rf - c, fa - rf
-        return k
+    # the step sizes (h, h / 2, h / 6), the gains and the 2 of the RK4 sum as arrays of the state's
+    # shape: numpy multiplies two arrays faster than an array by a Python number (same values)
+    shape = (len(step), 3, n_j)
+    h_full, hh_full, h6_full = (np.broadcast_to(v[:, None, None], shape) for v in (h_all, 0.5 * h_all, h_all / 6.0))
+    two = np.full((3, n_j), 2.0)
+    ld_j, lr_j = (np.array(np.broadcast_to(np.asarray(g, dtype=float), (n_j,))) for g in (ld, lr))
+    ends = np.zeros(len(step), dtype=bool)
+    ends[np.cumsum(n_sub_all) - 1] = True   # the sub-steps that end a sample interval
+    ends = ends.tolist()
 
     out = np.empty((len(t), 3 * n_j))
     out[0] = y0
-    # the three pools (MA, MR, MF) as the rows of one (3, J) array: one operation per stage
     y = y0.reshape(3, n_j).copy()
-    k1, k2, k3, k4 = (np.empty((3, n_j)) for _ in range(4))
+    yt = np.empty_like(y)                   # a stage's state
+    tmp, acc = np.empty_like(y), np.empty_like(y)
+    ks = [np.empty((3, n_j)) for _ in range(4)]
+    need, low, c = np.empty(n_j), np.empty(n_j), np.empty(n_j)
+    below = np.empty(n_j, dtype=bool)
+    fa_rf = np.empty((2, n_j))
+    fa, rf = fa_rf
+    rows = {id(y): (y[0], y[1], y[0::2]), id(yt): (yt[0], yt[1], yt[0::2])}
+    k_rows = [tuple(k) for k in ks]
+    subtract, multiply, add, less, minimum, copyto = np.subtract, np.multiply, np.add, np.less, np.minimum, np.copyto
+
+    def rhs(state, tli, fr, j):
+        ma, mr, ma_mf = rows[id(state)]
+        k_ma, k_mr, k_mf = k_rows[j]
+        # controller(): LD min(TL - MA, MR) while MA < TL, else LR (TL - MA)
+        subtract(tli, ma, out=need)
+        less(ma, tli, out=below)
+        minimum(need, mr, out=low)
+        multiply(ld_j, low, out=low)
+        multiply(lr_j, need, out=c)
+        copyto(c, low, where=below)
+        multiply(fr, ma_mf, out=fa_rf)      # F MA, R_eff MF
+        subtract(c, fa, out=k_ma)
+        subtract(rf, c, out=k_mr)
+        subtract(fa, rf, out=k_mf)
+
+    k1, k2, k3, k4 = ks
     k_out = 1
     for i in range(len(step)):
-        h = h_all[i]
-        hh = 0.5 * h
-        rhs(y, l0[i], r0[i], k1)
-        rhs(y + hh * k1, lh[i], rh[i], k2)
-        rhs(y + hh * k2, lh[i], rh[i], k3)
-        rhs(y + h * k3, l1[i], r1[i], k4)
-        y = y + (h / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)
-        if i == last[k_out - 1]:
+        hh = hh_full[i]
+        rhs(y, l0[i], fr0[i], 0)
+        multiply(k1, hh, out=tmp)
+        add(y, tmp, out=yt)
+        rhs(yt, lh[i], frh[i], 1)
+        multiply(k2, hh, out=tmp)
+        add(y, tmp, out=yt)
+        rhs(yt, lh[i], frh[i], 2)
+        multiply(k3, h_full[i], out=tmp)
+        add(y, tmp, out=yt)
+        rhs(yt, l1[i], fr1[i], 3)
+        # y + h / 6 (k1 + 2 k2 + 2 k3 + k4), summed left to right
+        multiply(k2, two, out=tmp)
+        add(k1, tmp, out=acc)
+        multiply(k3, two, out=tmp)
+        add(acc, tmp, out=acc)
+        add(acc, k4, out=acc)
+        multiply(acc, h6_full[i], out=acc)
+        add(y, acc, out=y)
+        if ends[i]:
             out[k_out] = y.ravel()
             k_out += 1
     return out

@@ -196,10 +196,13 @@ class CVAEModel(TrainedModel):
         return pd.DataFrame(values, index=index, columns=list(self.shapes["columns"]))
 
     def generate(self, t_nf: np.ndarray, subject: str | int, *, mean: bool = False,
-                 seed: int | None = 0, z: np.ndarray | None = None) -> np.ndarray:
+                 seed: int | None = 0, z: np.ndarray | None = None, correction: bool = True) -> np.ndarray:
         """Fatigued torques (n, frames, J) with subject ``subject``'s fatigue features.
 
         ``mean=True`` decodes z = 0 (the prior mean); otherwise z ~ N(0, I) from ``seed``.
+        ``correction=False``: the label's fatigue profile applied to ``t_nf`` alone, without the
+        decoder's correction from (T_nf, z, label), which is learned on the label's own
+        subject's stances only (z then plays no part).
         """
         import torch
 
@@ -209,7 +212,7 @@ class CVAEModel(TrainedModel):
         lab = torch.full((x.shape[0],), self.label(subject), dtype=torch.long, device=self.device)
         gen = torch.Generator().manual_seed(int(seed)) if seed is not None else None
         zt = None if z is None else _tensor(np.asarray(z).reshape(x.shape[0], -1), self.device)
-        out = self.net.generate(x, lab, z=zt, generator=gen, mean=mean)
+        out = self.net.generate(x, lab, z=zt, generator=gen, mean=mean, correction=correction)
         return norm.inverse(out.cpu().numpy())
 
 

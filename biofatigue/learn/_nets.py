@@ -202,17 +202,27 @@ class CVAE(nn.Module):
         mu, logvar = self.enc_out(torch.cat([h.mean(dim=2), h.amax(dim=2)], dim=1)).chunk(2, dim=1)
         return mu, logvar.clamp(-12.0, 8.0)
 
-    def decode(self, z: torch.Tensor, t_nf: torch.Tensor, label: torch.Tensor) -> torch.Tensor:
-        """[B, Z], [B, F, C], [B] -> T_f [B, F, C]."""
-        b = t_nf.shape[0]
-        zz = z[:, None, :].expand(b, self.n_frames, -1)
-        x = torch.cat([t_nf, zz, *self._cond(label, b)], dim=2).transpose(1, 2)
+    def decode(self, z: torch.Tensor, t_nf: torch.Tensor, label: torch.Tensor, *,
+               correction: bool = True) -> torch.Tensor:
+        """[B, Z], [B, F, C], [B] -> T_f [B, F, C].
+
+        ``correction=False`` leaves out the convolutional correction from (T_nf, z, L): the
+        label's fatigue profile applied to the input alone (needs ``label_profile``).
+        """
         base = t_nf
         if self.label_profile and self.profile_kind == "offset":
             base = t_nf + self.fatigue_profile(label)
         elif self.label_profile:
             physical = t_nf * self.t_std + self.t_mean
             base = (self.fatigue_profile(label) * physical - self.t_mean) / self.t_std
+        if not correction:
+            if not self.label_profile:
+                raise ValidationError("a CVAE without a label fatigue profile has nothing but its correction",
+                                      column="label_profile", expected=True, actual=False)
+            return base
+        b = t_nf.shape[0]
+        zz = z[:, None, :].expand(b, self.n_frames, -1)
+        x = torch.cat([t_nf, zz, *self._cond(label, b)], dim=2).transpose(1, 2)
         return base + self.dec_out(self.dec(x)).transpose(1, 2)
 
     def forward(self, t_nf, t_f, label):
@@ -222,15 +232,17 @@ class CVAE(nn.Module):
 
     @torch.no_grad()
     def generate(self, t_nf: torch.Tensor, label: torch.Tensor, z: torch.Tensor | None = None,
-                 generator: torch.Generator | None = None, mean: bool = False) -> torch.Tensor:
-        """Decoder-only inference: z ~ N(0, I) (or z = 0 with ``mean=True``)."""
+                 generator: torch.Generator | None = None, mean: bool = False,
+                 correction: bool = True) -> torch.Tensor:
+        """Decoder-only inference: z ~ N(0, I) (or z = 0 with ``mean=True``); ``correction``: as
+        in :meth:`decode`."""
         b = t_nf.shape[0]
         if z is None:
             z = torch.zeros(b, self.latent_dim, device=t_nf.device)
             if not mean:
                 z = torch.randn(b, self.latent_dim, generator=generator,
                                 device="cpu").to(t_nf.device)
-        return self.decode(z, t_nf, label)
+        return self.decode(z, t_nf, label, correction=correction)
 
 
 def kl_per_dim(mu: torch.Tensor, logvar: torch.Tensor) -> torch.Tensor:

@@ -33,7 +33,8 @@ those frames are interpolated from the grid, never copied from the stale origina
 
 Interpolation
 -------------
-``method="cubic"`` (default): a C2 cubic spline (``scipy.interpolate.CubicSpline``, not-a-knot)
+``method="cubic"`` (default): a C2 cubic spline (``scipy.interpolate.CubicSpline``, not-a-knot;
+its values computed here for the unit-spaced knots, see ``_Interpolant``)
 through the original samples over original sample index, because the normalised motion feeds inverse
 dynamics, which uses second derivatives; joint angles at 100-128 Hz are smooth enough that the
 spline's overshoot between samples is negligible. ``method="linear"`` is available (no overshoot,
@@ -68,7 +69,8 @@ import json
 
 import numpy as np
 import pandas as pd
-from scipy.interpolate import CubicSpline, interp1d
+from scipy.interpolate import interp1d
+from scipy.linalg import solve_banded
 
 from biofatigue.consts import ALL_COORDINATES, FRAMES_PER_STANCE, TRANSLATIONAL_COORDINATES
 from biofatigue.errors import ValidationError
@@ -378,46 +380,98 @@ def _angle_indices(columns: list | None, angle_columns) -> list[int]:
 
 
 class _Interpolant:
-    """Values of a (T, C) sequence at fractional sample index; unwraps angle columns."""
+    """Values of a (T, C) sequence at fractional sample index; unwraps angle columns.
+
+    The cubic spline is scipy's not-a-knot ``CubicSpline`` over the sample index, computed here
+    for the unit-spaced knots this module uses: the same tridiagonal system (``solve_banded``)
+    and the same coefficient and evaluation arithmetic, without the steps that multiply or
+    divide by the knot spacing 1 (exact), and evaluated only where a value is new (between
+    samples), so the values are scipy's to the bit (tested) at a fraction of its cost on a
+    whole trial.
+    """
 
     def __init__(self, x: np.ndarray, method: str, angle_idx: list[int]) -> None:
         self.x = x
         self.wrapped = []
         y = x
         if angle_idx:
+            # all angle columns in one call: np.unwrap works column by column (same values)
+            idx = list(angle_idx)
+            u = np.unwrap(x[:, idx], period=_ANGLE_PERIOD_DEG, axis=0)
+            self.wrapped = [i for i, changed in zip(idx, np.any(u != x[:, idx], axis=0)) if changed]
             y = x.copy()
-            for i in angle_idx:
-                u = np.unwrap(x[:, i], period=_ANGLE_PERIOD_DEG)
-                if not np.array_equal(u, x[:, i]):
-                    self.wrapped.append(i)
-                y[:, i] = u
+            y[:, idx] = u
         self.y = y
-        t = np.arange(len(x), dtype=float)
         if method not in ("cubic", "linear"):
             raise ValidationError("unknown interpolation method", expected="'cubic' or 'linear'",
                                   actual=method)
+        self._slopes = None
         if method == "cubic" and len(x) >= 4:
-            self._f = CubicSpline(t, y, axis=0, bc_type="not-a-knot", extrapolate=False)
+            self._slopes = _not_a_knot_slopes(y)
         elif len(x) >= 2:
-            self._f = interp1d(t, y, axis=0, assume_sorted=True)
+            self._f = interp1d(np.arange(len(x), dtype=float), y, axis=0, assume_sorted=True)
         else:
             self._f = lambda tau: np.repeat(y[:1], len(np.atleast_1d(tau)), axis=0)
 
+    def _cubic(self, tau: np.ndarray) -> np.ndarray:
+        """(len(tau), C) spline values at non-integer ``tau`` in (0, T - 1): scipy's ``PPoly``
+        arithmetic (``c3 + c2 s + c1 s^2 + c0 s^3`` summed in that order, ``s`` the offset in
+        the interval)."""
+        i = tau.astype(np.int64)
+        s = (tau - i)[:, None]
+        y0, d0, d1 = self.y[i], self._slopes[i], self._slopes[i + 1]
+        dy = self.y[i + 1] - y0
+        t = d0 + d1 - 2 * dy
+        s2 = s * s
+        return (((0.0 + y0) + d0 * s) + ((dy - d0) - t) * s2) + t * (s2 * s)
+
     def __call__(self, tau: np.ndarray) -> np.ndarray:
         tau = np.clip(np.asarray(tau, dtype=float), 0.0, len(self.x) - 1.0)
-        out = np.asarray(self._f(tau), dtype=float).reshape(len(tau), self.x.shape[1])
-        for i in self.wrapped:
-            out[:, i] = (out[:, i] + 180.0) % 360.0 - 180.0
         # integer positions: copy the sample itself, not its spline evaluation
         exact = tau == np.round(tau)
+        new = ~exact
+        if self._slopes is None:
+            out = np.asarray(self._f(tau), dtype=float).reshape(len(tau), self.x.shape[1])
+        else:
+            out = np.empty((len(tau), self.x.shape[1]))
+            rows = np.flatnonzero(new)
+            # in blocks of ~1 MB a temporary: they stay in cache (elementwise, same values)
+            block = max(256, (1 << 17) // max(1, self.x.shape[1]))
+            for b in range(0, len(rows), block):
+                r = rows[b:b + block]
+                out[r] = self._cubic(tau[r])
+        if self.wrapped:
+            w = self.wrapped
+            out[np.ix_(new, w)] = (out[np.ix_(new, w)] + 180.0) % 360.0 - 180.0
         if exact.any():
             out[exact] = self.x[tau[exact].astype(np.int64)]
         return out
 
 
+def _not_a_knot_slopes(y: np.ndarray) -> np.ndarray:
+    """(T, C) first derivatives of scipy's not-a-knot ``CubicSpline`` through ``y`` at the knots
+    0, 1, ..., T - 1 (T >= 4): its tridiagonal system with the knot spacing 1."""
+    n = len(y)
+    slope = np.diff(y, axis=0)
+    a = np.zeros((3, n))
+    a[1, 1:-1] = 4.0  # 2 (dx[i-1] + dx[i])
+    a[0, 2:] = 1.0
+    a[-1, :-2] = 1.0
+    b = np.empty_like(y)
+    b[1:-1] = 3 * (slope[:-1] + slope[1:])
+    # not-a-knot ends: (x[2] - x[0]) = 2
+    a[1, 0], a[0, 1] = 1.0, 2.0
+    b[0] = (5.0 * slope[0] + slope[1]) / 2.0
+    a[1, -1], a[-1, -2] = 1.0, 2.0
+    b[-1] = (slope[-2] + 5.0 * slope[-1]) / 2.0
+    return solve_banded((1, 1), a, b, overwrite_ab=True, overwrite_b=True, check_finite=False)
+
+
 def _fingerprint(arr: np.ndarray) -> str:
     a = np.ascontiguousarray(arr, dtype=np.float64)
-    return hashlib.sha256(repr(a.shape).encode() + a.tobytes()).hexdigest()
+    h = hashlib.sha256(repr(a.shape).encode())
+    h.update(a)  # the array's bytes in place (no copy)
+    return h.hexdigest()
 
 
 def _validate_stances(stances, n_total: int) -> list[tuple[int, int]]:

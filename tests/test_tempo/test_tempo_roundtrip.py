@@ -189,3 +189,27 @@ def test_round_trip_on_real_ik_motion(reference_gait_path):
     span = q.max() - q.min()
     assert ((enc.max() - q.max()) <= 0.02 * span + 1e-9).all()
     assert ((q.min() - enc.min()) <= 0.02 * span + 1e-9).all()
+
+
+@pytest.mark.parametrize("n", [4, 5, 17, 400])
+def test_cubic_frames_are_scipys_not_a_knot_spline(n):
+    """New frames are scipy's not-a-knot CubicSpline over the sample index, to the bit (the
+    module computes it for unit-spaced knots itself); originals are copied, angle columns with a
+    wrap are unwrapped before and wrapped after."""
+    from scipy.interpolate import CubicSpline
+
+    from biofatigue.tempo._grid import _Interpolant
+
+    rng = np.random.default_rng(n)
+    x = np.column_stack([np.cumsum(rng.normal(size=n)) * 3.0,
+                         (np.linspace(150.0, 230.0, n) + 180.0) % 360.0 - 180.0,  # passes +-180
+                         rng.normal(size=n) * 1e-3])
+    tau = np.concatenate([rng.uniform(0.0, n - 1.0, 200), np.arange(n, dtype=float), [0.0, n - 1.0]])
+    got = _Interpolant(x, "cubic", [1])(tau)
+    y = x.copy()
+    y[:, 1] = np.unwrap(x[:, 1], period=360.0)
+    ref = CubicSpline(np.arange(n, dtype=float), y, axis=0, bc_type="not-a-knot")(tau)
+    ref[:, 1] = (ref[:, 1] + 180.0) % 360.0 - 180.0
+    exact = tau == np.round(tau)
+    ref[exact] = x[tau[exact].astype(int)]
+    np.testing.assert_array_equal(got, ref)
