@@ -35,6 +35,10 @@ from biofatigue.provenance import refuse_overwriting_inputs
 @click.option("--no-fusion-ae", is_flag=True, help="Skip the FusionAE (weighted mean of the torques).")
 @click.option("--no-intensity", is_flag=True, help="Skip the 3CC-lambda Fatigue Intensity module.")
 @click.option("--no-tempo", is_flag=True, help="Keep the source's timing (same as --tempo source).")
+@click.option("--no-cvae-correction", is_flag=True,
+              help="CVAE: the profile label's fatigue profile applied to the source's torques alone, "
+                   "without the decoder's correction from z (learned on that subject's own stances; "
+                   "measured against true transfers in biofatigue evaluate).")
 @click.option("--mode", type=click.Choice(["residual", "paper"]), default="residual", show_default=True,
               help="residual: the source plus FD(T') - FD(T'_nf) (the surrogates' own errors cancel); "
                    "paper: FD's output as the motion (the paper's chain).")
@@ -53,7 +57,7 @@ from biofatigue.provenance import refuse_overwriting_inputs
 @click.option("--device", type=click.Choice(["cpu", "cuda"]), default="cpu", show_default=True)
 def synthesize(run_dir: Path, source: str, out: Path, profile: str, progressive: bool, schedule: Path | None,
                tempo: str, intensity: float, no_fusion_ae: bool, no_intensity: bool, no_tempo: bool,
-               mode: str, z: str, seed: int, model: Path | None, mass_kg: float | None,
+               no_cvae_correction: bool, mode: str, z: str, seed: int, model: Path | None, mass_kg: float | None,
                height_cm: float | None, in_degrees: str | None, no_skate_fix: bool, device: str) -> None:
     """Synthesize a fatigued version of a non-fatigued walk.
 
@@ -81,7 +85,8 @@ def synthesize(run_dir: Path, source: str, out: Path, profile: str, progressive:
     cfg = SynthesisConfig(profiles=parse_profiles(profile), progressive=progressive,
                           schedule=str(schedule) if schedule else None, tempo=tempo,
                           intensity=intensity if np.isfinite(intensity) else -1.0, use_fusion_ae=not no_fusion_ae,
-                          use_intensity=not no_intensity, use_tempo=not no_tempo, mode=mode, z=z,
+                          use_intensity=not no_intensity, use_tempo=not no_tempo,
+                          cvae_correction=not no_cvae_correction, mode=mode, z=z,
                           seed=seed, foot_skate_fix=not no_skate_fix)
     ff = FatigueFusion(run_dir, device=device)
     ff.check_labels(cfg.labels)

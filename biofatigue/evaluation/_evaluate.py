@@ -24,8 +24,11 @@ domain (motions of different tempo compare there), over the joint-angle coordina
 
 Rows (Table I): the paper's six experiments I-VI (spatial features FSF -> A or B, temporal
 features FTF -> A or B, fatigue intensity FI 0/20/30 %), each in the ``paper`` mode (FD's
-output is the motion) and the ``residual`` mode (the source plus FD(T') - FD(T'_nf)), and the
-baselines: identity (A's non-fatigued stance returned), Fatigue-PINN style (3CC-lambda at FI
+output is the motion) and the ``residual`` mode (the source plus FD(T') - FD(T'_nf)), the
+residual mode's variant with the CVAE label's fatigue profile alone (``residual, profile
+only``: without the decoder's correction from (T_nf, z, L), which is learned on the label's own
+subject's stances only and does not carry over to another subject's; one seed, as z plays no
+part there), and the baselines: identity (A's non-fatigued stance returned), Fatigue-PINN style (3CC-lambda at FI
 20 % on A's own torques through the surrogate FD, both modes), B's mean fatigued stance (a
 decoder that ignores A), and the per-phase mean kinematic offset transfer (A plus B's mean
 fatigued-minus-non-fatigued stance). One reference row, ``source + true fatigue effect``, is
@@ -83,6 +86,10 @@ ABLATIONS: tuple[tuple[str, bool, bool, bool], ...] = (
     ("I", False, False, False), ("II", True, False, False), ("III", True, False, True),
     ("IV", False, True, False), ("V", True, True, False), ("VI", True, True, True))
 ABLATION_FI = 0.2
+#: Table I's variant: the residual mode with the CVAE label's fatigue profile alone (no decoder
+#: correction), ``biofatigue synthesize --no-cvae-correction``.
+PROFILE_MODE = "residual, profile only"
+PROFILE_ONLY = -1  # seed key of that variant's job (z plays no part)
 
 
 @dataclass(frozen=True)
@@ -184,37 +191,40 @@ class _Subject:
     def source_q(self) -> np.ndarray:
         return self.sub.q
 
-    def t_f(self, label: str | None, seed: int | None) -> np.ndarray:
+    def t_f(self, label: str | None, seed: int | None, correction: bool = True) -> np.ndarray:
         """T_f on the held-out stances (seed None: the decoder's mean, on the whole walk, the
-        3CC's load); label None: A's own T_nf (the Fatigue-PINN baseline)."""
+        3CC's load); label None: A's own T_nf (the Fatigue-PINN baseline); ``correction``: the
+        CVAE decoder's correction (False: the label's profile alone)."""
         if label is None:
             return self.t_nf if seed is None else self.t_nf[self.rows]
-        key = (label, seed)
+        key = (label, seed, correction)
         if key not in self._t_f:
             t_nf = self.t_nf if seed is None else self.t_nf[self.rows]
-            cfg = SynthesisConfig(profiles=((label, 1.0),), seed=seed or 0, z="mean" if seed is None else "sample")
+            cfg = SynthesisConfig(profiles=((label, 1.0),), seed=seed or 0, z="mean" if seed is None else "sample",
+                                  cvae_correction=correction)
             self._t_f[key] = self.ff.fatigue_features(t_nf, cfg)[0]
         return self._t_f[key]
 
-    def prepare(self, jobs: list[tuple[str | None, int, float]]) -> None:
-        """Integrate the 3CC-lambda for every (label, FI > 0) not done yet, per FI at once (its
-        load is the decoder's mean, as in the chain: the same for every seed)."""
+    def prepare(self, jobs: list[tuple]) -> None:
+        """Integrate the 3CC-lambda for every (label, FI > 0, correction) not done yet, per FI at
+        once (its load is the decoder's mean, as in the chain: the same for every seed)."""
         cfg = SynthesisConfig(profiles=(("source", 1.0),))
-        todo = sorted({(j[0], j[2]) for j in jobs if j[2] > 0 and (j[0], j[2]) not in self._rc},
-                      key=lambda j: (j[1], j[0] or ""))
+        todo = sorted({(j[0], j[2], _correction(j)) for j in jobs
+                       if j[2] > 0 and (j[0], j[2], _correction(j)) not in self._rc},
+                      key=lambda j: (j[1], j[0] or "", j[2]))
         for fi in sorted({j[1] for j in todo}):
             keys = [j for j in todo if j[1] == fi]
-            curves = self.ff.capacity_curves([self.t_f(lab, None) for lab, _ in keys], self.batch,
+            curves = self.ff.capacity_curves([self.t_f(lab, None, corr) for lab, _, corr in keys], self.batch,
                                              self.src, fi, cfg)
             for key, (rc, _) in zip(keys, curves):
                 self._rc[key] = rc[self.rows]
 
-    def torques(self, label: str | None, seed: int, fi: float) -> np.ndarray:
+    def torques(self, label: str | None, seed: int, fi: float, correction: bool = True) -> np.ndarray:
         """T_f+ on the held-out stances: T_f, times RC_d where FI > 0."""
-        t = self.t_f(label, seed)
+        t = self.t_f(label, seed, correction)
         if fi > 0:
-            self.prepare([(label, seed, fi)])
-            t = t * self._rc[(label, fi)]
+            self.prepare([(label, seed, fi, True, 1.0, correction)])
+            t = t * self._rc[(label, fi, correction)]
         return t
 
     def own(self, use_ae: bool) -> np.ndarray:
@@ -224,21 +234,27 @@ class _Subject:
             self._own[use_ae] = self.ff.forward_dynamics(t, self.sub.duration_s, self.src)
         return self._own[use_ae]
 
-    def run(self, jobs: list[tuple[str | None, int, float, bool, float]]) -> list[dict[str, np.ndarray]]:
-        """Held-out stances (n, G, 18) in both modes for each (label, seed, FI, AE, tempo ratio)."""
-        self.prepare([(lab, seed, fi) for lab, seed, fi, _, _ in jobs])
+    def run(self, jobs: list[tuple]) -> list[dict[str, np.ndarray]]:
+        """Held-out stances (n, G, 18) in both modes for each (label, seed, FI, AE, tempo ratio[,
+        CVAE correction, default True])."""
+        self.prepare(jobs)
         n = len(self.rows)
-        t = np.concatenate([self.torques(lab, seed, fi) for lab, seed, fi, _, _ in jobs])
-        with_ae = np.repeat(np.array([ae for _, _, _, ae, _ in jobs]), n)
+        t = np.concatenate([self.torques(j[0], j[1], j[2], _correction(j)) for j in jobs])
+        with_ae = np.repeat(np.array([j[3] for j in jobs]), n)
         if with_ae.any():  # the FusionAE (one input: its reconstruction) on every job that has it
             t[with_ae] = self.ff.fuse([t[with_ae]], np.ones(1), True)
-        d = np.concatenate([self.sub.duration_s * ratio for *_, ratio in jobs])
+        d = np.concatenate([self.sub.duration_s * j[4] for j in jobs])
         q_f = self.ff.forward_dynamics(t, d, self.src)
         out = []
-        for k, (_, _, _, ae, _) in enumerate(jobs):
+        for k, (_, _, _, ae, *_) in enumerate(jobs):
             q = q_f[k * n:(k + 1) * n]
             out.append({"paper": q, "residual": self.sub.q + q - self.own(ae)})
         return out
+
+
+def _correction(job: tuple) -> bool:
+    """A job's CVAE correction switch (its 6th item; True when absent)."""
+    return bool(job[5]) if len(job) > 5 else True
 
 
 def _subset(batch: StanceBatch, rows: np.ndarray) -> StanceBatch:
@@ -367,12 +383,19 @@ def evaluate(run_dir: str | Path, truth_root: str | Path | None = None, out_dir:
                 for seed in cfg.seeds:
                     jobs.append((label, seed, fi, True, ratio))
                     keys.append((b, num, fsf, ftf, fi, label, seed))
+                # the label's profile alone (no decoder correction: z plays no part, one seed)
+                jobs.append((label, cfg.seeds[0], fi, True, ratio, False))
+                keys.append((b, num, fsf, ftf, fi, label, PROFILE_ONLY))
         jobs.append((None, 0, cfg.pinn_fi, False, 1.0))
         results = sa.run(jobs)
         pinn = results.pop()
         by_row: dict[tuple[str, str], dict[int, dict[str, np.ndarray]]] = {}
         meta: dict[tuple[str, str], tuple] = {}
+        profile_only: dict[tuple[str, str], dict[str, np.ndarray]] = {}
         for (b, num, fsf, ftf, fi, label, seed), res in zip(keys, results):
+            if seed == PROFILE_ONLY:
+                profile_only[(b, num)] = res
+                continue
             by_row.setdefault((b, num), {})[seed] = res
             meta[(b, num)] = (fsf, ftf, fi, label)
         for b in subjects:
@@ -383,6 +406,8 @@ def evaluate(run_dir: str | Path, truth_root: str | Path | None = None, out_dir:
                 for mode in ("paper", "residual"):
                     score(f"{num}_{mode}", a, b, label, {s: v[mode] for s, v in by_row[(b, num)].items()},
                           kind="FatigueFusion", experiment=num, fsf=fsf, ftf=ftf, fi=fi, mode=mode)
+                score(f"{num}_{PROFILE_MODE}", a, b, label, {cfg.seeds[0]: profile_only[(b, num)]["residual"]},
+                      kind="FatigueFusion", experiment=num, fsf=fsf, ftf=ftf, fi=fi, mode=PROFILE_MODE)
             # what a synthesis that knew the truth would return from this source: A's held-out
             # stances plus the true fatigue effect of B's profile on A (the floor of the MAE to the
             # true target, which carries the source's own IK error, and the pattern the truth has)

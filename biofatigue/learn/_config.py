@@ -153,8 +153,10 @@ class CVAEConfig:
     #: T_f = T_nf + D_L, a torque added per joint and stance frame (N m; a posture change such
     #: as trunk flexion adds a gravity moment whatever the torque's size). On the demo the ratio
     #: scores higher on the subjects' own pairs, the offset on true transfers between subjects
-    #: (``biofatigue models transfer``); figures in the README.
-    profile_kind: str = "ratio"
+    #: (``biofatigue models transfer``) and in ``biofatigue evaluate`` against the true targets
+    #: (fatigue-effect r about 0.5 instead of 0.25 with B's profile on A), so the offset is the
+    #: default; "ratio" reproduces the paper's F^S. Figures in the README.
+    profile_kind: str = "offset"
     profile_knots: int = 30
     train: TrainSettings = field(default_factory=lambda: TrainSettings(epochs=50))
 

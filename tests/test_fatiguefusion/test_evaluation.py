@@ -49,10 +49,11 @@ def evaluation(fusion_run, tmp_path_factory):
 def test_tables_and_their_arrays(evaluation):
     t1 = pd.read_csv(evaluation / "table_I.csv")
     t2 = pd.read_csv(evaluation / "table_II.csv")
-    assert len(t1) == 6 * 2 + 1 + 5 and set(t1["mode"]) >= {"paper", "residual"}
+    assert len(t1) == 6 * 3 + 1 + 5 and set(t1["mode"]) >= {"paper", "residual", "residual, profile only"}
     assert len(t2) == 2 + 6 * 2 and list(t2["version"].iloc[:2]) == ["ground truth", "source stances"]
     assert (t1["n_pairs"] == 6).all()  # 3 subjects: 6 ordered pairs
-    assert ((t1["n_seeds"] == 2) | t1["kind"].isin(["baseline", "reference"])).all()
+    one_seed = t1["kind"].isin(["baseline", "reference"]) | (t1["mode"] == "residual, profile only")
+    assert ((t1["n_seeds"] == 2) | (one_seed & (t1["n_seeds"] == 1))).all()
     for name in ("table_I.md", "table_II.md", "summary.json", "curves_table_I.png", "progressive_synthesis.png",
                  "evaluation.run.json"):
         assert (evaluation / name).is_file(), name

@@ -1,0 +1,60 @@
+"""The CVAE's label profile alone (``--no-cvae-correction``): exactly the profile applied to T_nf."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from biofatigue.errors import ValidationError
+
+
+@pytest.fixture(scope="module")
+def ff_and_tnf(fusion_run):
+    from biofatigue.fatiguefusion import FatigueFusion, load_source
+
+    ff = FatigueFusion(fusion_run)
+    src = load_source("sub_01/st_control", run_dir=fusion_run)
+    batch = ff.encode(src)
+    return ff, ff.inverse_dynamics(batch, src)
+
+
+def test_profile_only_is_the_label_profile_applied_to_the_torques(ff_and_tnf):
+    ff, t_nf = ff_and_tnf
+    cvae = ff.models["cvae"]
+    a = cvae.generate(t_nf, "sub_02", seed=1, correction=False)
+    b = cvae.generate(t_nf, "sub_02", seed=2, correction=False)
+    np.testing.assert_array_equal(a, b)  # z plays no part
+    # the profile as the model reports it (N m for the offset kind, a ratio for the ratio kind)
+    prof = cvae.fatigue_profile("sub_02").to_numpy()
+    assert prof.shape == t_nf.shape[1:]
+    expect = t_nf + prof[None] if cvae.net.profile_kind == "offset" else t_nf * prof[None]
+    np.testing.assert_allclose(a, expect, rtol=1e-4, atol=1e-3 * np.abs(t_nf).max())
+    # the full decoder adds its correction: a different output, and one that depends on z
+    full = cvae.generate(t_nf, "sub_02", seed=1)
+    assert np.abs(full - a).max() > 1e-4
+    assert np.abs(full - cvae.generate(t_nf, "sub_02", seed=2)).max() > 0
+
+
+def test_synthesis_switch_reaches_the_motion(ff_and_tnf, fusion_run):
+    from biofatigue.fatiguefusion import SynthesisConfig, load_source, resolve_model
+
+    ff, _ = ff_and_tnf
+    src = load_source("sub_01/st_control", run_dir=fusion_run)
+    model, _ = resolve_model(src)
+    kw = dict(profiles=(("sub_02", 1.0),), tempo="source", intensity=0.0)
+    full = ff.synthesize(src, SynthesisConfig(**kw, seed=0), model).motion
+    only = [ff.synthesize(src, SynthesisConfig(**kw, seed=s, cvae_correction=False), model).motion for s in (0, 3)]
+    # (the tiny test CVAE's correction is small: it starts at zero and trains a few epochs)
+    assert np.abs(full.to_numpy() - only[0].to_numpy()).max() > 1e-5
+    np.testing.assert_array_equal(only[0].to_numpy(), only[1].to_numpy())  # seed-free
+
+
+def test_profile_only_needs_a_label_profile():
+    import torch
+
+    from biofatigue.learn import CVAEConfig
+    from biofatigue.learn._nets import CVAE
+
+    net = CVAE(3, 20, 2, CVAEConfig(label_profile=False, profile_knots=5))
+    with pytest.raises(ValidationError, match="nothing but its correction"):
+        net.generate(torch.zeros(1, 20, 3), torch.zeros(1, dtype=torch.long), correction=False)
