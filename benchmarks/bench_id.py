@@ -94,7 +94,7 @@ def main() -> int:
         stage_s, solve_s = [], []
         for _ in range(args.repeats):
             tic = time.perf_counter()
-            stage = InverseDynamics(model_path).run(mot)
+            stage = InverseDynamics().run(mot, model_path)
             stage_s.append(time.perf_counter() - tic)
             solve_s.append(stage.timings_s_["solve_s"])
         ours = stage.forces_

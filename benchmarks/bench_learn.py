@@ -100,7 +100,7 @@ def bench_speed(run_dir: Path, cfg, max_stances: int, repeats: int = 3) -> dict:
                           columns=list(st.q_columns))
     osim_model = load_osim_model()
     t0 = time.perf_counter()
-    idyn = InverseDynamics(osim_model).run(motion, in_degrees=True)
+    idyn = InverseDynamics().run(motion, osim_model, in_degrees=True)
     total_s = time.perf_counter() - t0
     solve_s = idyn.timings_s_.get("solve_s", total_s)
     return {

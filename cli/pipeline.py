@@ -237,15 +237,15 @@ def inverse_dynamics(motion: Path, out: Path, model: Path | None, height_cm: flo
     the_model = model
     if model is None:
         the_model = load_model(height_cm=height_cm, mass_kg=mass_kg)
-    stage = InverseDynamics(the_model, external_loads=external_loads, **options)
+    stage = InverseDynamics(external_loads=external_loads, **options)
 
-    stage.run(motion, in_degrees=degrees, required_coordinates=DEFAULT_MOTION_COORDINATES)
+    stage.run(motion, the_model, in_degrees=degrees, required_coordinates=DEFAULT_MOTION_COORDINATES)
     stage.write(out)
     _record(out, "id", {"motion": str(motion), "model": str(model) if model else "biofatigue default",
                         "height_cm": height_cm, "mass_kg": mass_kg,
                         "in_degrees": degrees,
                         "in_degrees_from": "header" if table.in_degrees is not None else "--in-degrees",
-                        "stage": dataclasses.asdict(stage.config()),
+                        "stage": dataclasses.asdict(stage.config),
                         "missing_coordinates": stage.missing_coordinates_,
                         "frames_per_s": stage.frames_per_s_})
     click.echo(f"wrote {out}: {len(stage.forces_)} frames, {stage.frames_per_s_:.0f} frames/s"

@@ -19,10 +19,9 @@ coordinate (OpenSim's convention), e.g. a positive ``knee_angle_r_moment`` flexe
 from __future__ import annotations
 
 import logging
-import math
 import time
 from collections.abc import Iterable
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, fields
 from os import PathLike
 from pathlib import Path
 from typing import Any
@@ -78,7 +77,13 @@ class InverseDynamicsConfig:
     max_gap_s: float = 0.1
 
     def __post_init__(self) -> None:
-        require_positive(self, "lowpass_order", optional=("lowpass_hz",), non_negative=("max_gap_s",))
+        if isinstance(self.external_loads, PathLike):
+            object.__setattr__(self, "external_loads", str(self.external_loads))
+        require_positive(self, optional=("lowpass_hz",), non_negative=("max_gap_s",))
+        order = self.lowpass_order
+        if isinstance(order, bool) or not isinstance(order, int) or not 1 <= order <= 8:
+            raise ValidationError("invalid filter order", column="lowpass_order",
+                                  expected="an integer 1..8", actual=order)
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -364,17 +369,75 @@ def _coupler_functions(model: Any) -> dict[str, tuple[str, Any]]:
     return out
 
 
+def _frame_times(frame: pd.DataFrame, source: str) -> np.ndarray:
+    """The motion's frame times (s), checked: enough frames, strictly increasing."""
+    time_s = np.asarray(frame.index, dtype=float)
+    n = len(time_s)
+    if n < _SPLINE_DEGREE + 1:
+        raise ValidationError("motion too short for inverse dynamics", path=source,
+                              expected=f">= {_SPLINE_DEGREE + 1} frames", actual=f"{n} frames")
+    if not np.all(np.diff(time_s) > 0):
+        row = int(np.flatnonzero(np.diff(time_s) <= 0)[0]) + 1
+        raise ValidationError("time is not strictly increasing", path=source, column="time",
+                              expected=f"t > {time_s[row - 1]}", actual=f"t = {time_s[row]} (row {row})")
+    return time_s
+
+
+def _columns_by_coordinate(frame: pd.DataFrame, names: list[str], motion_type: dict[str, Any],
+                           source: str) -> dict[str, Any]:
+    """coordinate name -> the motion's column holding it; other columns are logged and ignored."""
+    by_name = {}
+    for col in frame.columns:
+        nm = _coordinate_name(str(col))
+        if nm in motion_type:
+            by_name[nm] = col
+    ignored = [str(c) for c in frame.columns if _coordinate_name(str(c)) not in motion_type]
+    if not by_name:
+        raise ValidationError("motion has no column named after a model coordinate", path=source,
+                              expected=f"some of {names[:6]}...", actual=list(map(str, frame.columns))[:6])
+    if ignored:
+        log.warning("%s: columns that are not coordinates of the model were ignored: %s",
+                    source, ", ".join(ignored))
+    return by_name
+
+
+def _check_required(missing: list[str], wanted: set[str], coords: Any, names: list[str],
+                    couplers: dict[str, tuple[str, Any]], by_name: dict[str, Any], source: str) -> None:
+    """Refuse a motion lacking a required coordinate that the model neither locks nor couples."""
+    free = [nm for nm in missing if nm in wanted
+            and not coords.get(names.index(nm)).getDefaultLocked()
+            and not (nm in couplers and couplers[nm][0] in by_name)]
+    if free:
+        raise ValidationError(
+            "the motion lacks gait coordinates the model leaves free (their torques "
+            "would be those of the default pose)", path=source, column=free[0],
+            expected="a column for each pelvis, leg and lumbar coordinate the model does "
+                     "not lock or couple",
+            actual=f"{len(free)} missing: {', '.join(free[:5])}{', ...' if len(free) > 5 else ''}")
+
+
+def _coupled_values(function: Any, independent: np.ndarray) -> np.ndarray:
+    """A coupler's OpenSim function evaluated at every value of its independent coordinate."""
+    osim = opensim()
+    arg = osim.Vector(1, 0.0)
+    col = np.empty(len(independent))
+    for i in range(len(independent)):
+        arg.set(0, float(independent[i]))
+        col[i] = function.calcValue(arg)
+    return col
+
+
 # ---------------------------------------------------------------------------------- the stage
 class InverseDynamics(BaseInverseDynamics):
     """Net joint moments and residual forces of a motion, with OpenSim's ID solver.
 
     Parameters
     ----------
-    model
-        The (subject-scaled) model: an ``.osim`` path, an ``opensim.Model`` (copied) or ``None``
-        for biofatigue's default model.
-    lowpass_hz, lowpass_order, external_loads, exclude_actuators, max_gap_s
-        See :class:`InverseDynamicsConfig` (defaults there).
+    config
+        :class:`InverseDynamicsConfig` (its defaults when None).
+    **overrides
+        Fields of :class:`InverseDynamicsConfig` that replace those of ``config``
+        (``InverseDynamics(lowpass_hz=None)``); the result is validated by the config.
 
     Attributes
     ----------
@@ -400,51 +463,36 @@ class InverseDynamics(BaseInverseDynamics):
 
     Examples
     --------
-    >>> id_ = InverseDynamics("model.osim").run("ik.mot")  # doctest: +SKIP
+    >>> id_ = InverseDynamics().run("ik.mot", "model.osim")  # doctest: +SKIP
     >>> id_.write("id.sto")  # doctest: +SKIP
     """
 
-    def __init__(self, model: Any = None, *, lowpass_hz: float | None = _DEFAULTS.lowpass_hz,
-                 lowpass_order: int = _DEFAULTS.lowpass_order,
-                 external_loads: str | PathLike | None = _DEFAULTS.external_loads,
-                 exclude_actuators: bool = _DEFAULTS.exclude_actuators,
-                 max_gap_s: float = _DEFAULTS.max_gap_s) -> None:
-        self.model = model
-        self.lowpass_hz = lowpass_hz
-        self.lowpass_order = lowpass_order
-        self.external_loads = external_loads
-        self.exclude_actuators = exclude_actuators
-        self.max_gap_s = max_gap_s
-
-    def config(self) -> InverseDynamicsConfig:
-        """The parameters as an :class:`InverseDynamicsConfig` (for provenance)."""
-        return InverseDynamicsConfig(
-            lowpass_hz=None if self.lowpass_hz is None else float(self.lowpass_hz),
-            lowpass_order=int(self.lowpass_order),
-            external_loads=None if self.external_loads is None else str(self.external_loads),
-            exclude_actuators=bool(self.exclude_actuators), max_gap_s=float(self.max_gap_s))
-
-    def _check_parameters(self) -> None:
-        if self.lowpass_hz is not None and not (isinstance(self.lowpass_hz, (int, float))
-                                                and math.isfinite(self.lowpass_hz) and self.lowpass_hz > 0):
-            raise ValidationError("invalid low-pass cut-off", column="lowpass_hz",
-                                  expected="a positive number of Hz or None", actual=self.lowpass_hz)
-        if not isinstance(self.lowpass_order, int) or not 1 <= self.lowpass_order <= 8:
-            raise ValidationError("invalid filter order", column="lowpass_order",
-                                  expected="an integer 1..8", actual=self.lowpass_order)
+    def __init__(self, config: InverseDynamicsConfig | None = None, **overrides: Any) -> None:
+        config = config if config is not None else _DEFAULTS
+        if not isinstance(config, InverseDynamicsConfig):
+            raise ValidationError("the inverse-dynamics configuration must be an InverseDynamicsConfig",
+                                  column="config", expected="InverseDynamicsConfig or None",
+                                  actual=type(config).__name__)
+        # only the stage's own fields: a subclass (the pipeline's step parameters) carries more
+        own = {f.name: getattr(config, f.name) for f in fields(InverseDynamicsConfig)}
+        unknown = sorted(set(overrides) - set(own))
+        if unknown:
+            raise ValidationError("unknown inverse-dynamics setting", column=unknown[0],
+                                  expected=f"one of {sorted(own)}", actual=unknown[0])
+        self.config = InverseDynamicsConfig(**{**own, **overrides})
 
     # -- preparing the model ------------------------------------------------------------------
-    def _prepare_model(self, t0_s: float, t1_s: float):
+    def _prepare_model(self, model: Any, t0_s: float, t1_s: float):
         osim = opensim()
-        model = resolve_model(self.model)
-        if self.exclude_actuators:
+        model = resolve_model(model)
+        if self.config.exclude_actuators:
             forces = model.updForceSet()
             for i in range(forces.getSize()):
                 if osim.Actuator.safeDownCast(forces.get(i)) is not None:
                     forces.get(i).set_appliesForce(False)
         info = None
-        if self.external_loads is not None:
-            info = external_loads_info(self.external_loads, t0_s, t1_s, model)
+        if self.config.external_loads is not None:
+            info = external_loads_info(self.config.external_loads, t0_s, t1_s, model)
             loads = osim.ExternalLoads(info["xml"], True)
             loads.setDataFileName(info["data_file"])  # absolute: independent of the cwd
             model.addModelComponent(loads)
@@ -453,9 +501,9 @@ class InverseDynamics(BaseInverseDynamics):
 
     # -- the action ---------------------------------------------------------------------------
     @one_math_thread()
-    def run(self, motion: Any, *, in_degrees: bool | None = None,
-                accelerations: pd.DataFrame | None = None,
-                required_coordinates: Iterable[str] | None = None) -> InverseDynamics:
+    def run(self, motion: Any, model: Any = None, *, in_degrees: bool | None = None,
+            accelerations: pd.DataFrame | None = None,
+            required_coordinates: Iterable[str] | None = None) -> InverseDynamics:
         """Compute generalized forces for every frame of ``motion``.
 
         Parameters
@@ -465,6 +513,10 @@ class InverseDynamics(BaseInverseDynamics):
             ``knee_*_beta`` columns stay in radians: OpenSim converts only rotational coordinates), a
             :class:`biofatigue.io.Table`, or a time-indexed DataFrame (radians unless
             ``in_degrees=True``). Column names are coordinate names or full coordinate paths.
+        model
+            The (subject-scaled) model the motion belongs to: an ``.osim`` path, an
+            ``opensim.Model`` (copied, the caller's is not modified) or ``None`` for biofatigue's
+            default model.
         in_degrees
             Whether the motion's angles are in degrees. Needed for a file or Table whose header
             has no ``inDegrees`` flag (:func:`angle_unit`; there is no silent default); must agree
@@ -486,99 +538,97 @@ class InverseDynamics(BaseInverseDynamics):
         -------
         self
         """
-        osim = opensim()
-        self._check_parameters()
         timings: dict[str, float] = {}
         tic = time.perf_counter()
         frame, degrees, source = _motion_frame(motion, in_degrees)
-        time_s = np.asarray(frame.index, dtype=float)
-        n = len(time_s)
-        if n < _SPLINE_DEGREE + 1:
-            raise ValidationError("motion too short for inverse dynamics", path=source,
-                                  expected=f">= {_SPLINE_DEGREE + 1} frames", actual=f"{n} frames")
-        if not np.all(np.diff(time_s) > 0):
-            row = int(np.flatnonzero(np.diff(time_s) <= 0)[0]) + 1
-            raise ValidationError("time is not strictly increasing", path=source, column="time",
-                                  expected=f"t > {time_s[row - 1]}", actual=f"t = {time_s[row]} (row {row})")
-        model, state, ext_info = self._prepare_model(float(time_s[0]), float(time_s[-1]))
+        time_s = _frame_times(frame, source)
+        osim_model, state, ext_info = self._prepare_model(model, float(time_s[0]), float(time_s[-1]))
         timings["model_s"] = time.perf_counter() - tic
 
-        coords = model.getCoordinateSet()
+        coords = osim_model.getCoordinateSet()
         names = [coords.get(i).getName() for i in range(coords.getSize())]
         motion_type = {nm: coords.get(i).getMotionType() for i, nm in enumerate(names)}
-        by_name = {}
-        for col in frame.columns:
-            nm = _coordinate_name(str(col))
-            if nm in motion_type:
-                by_name[nm] = col
-        ignored = [str(c) for c in frame.columns if _coordinate_name(str(c)) not in motion_type]
-        if not by_name:
-            raise ValidationError("motion has no column named after a model coordinate", path=source,
-                                  expected=f"some of {names[:6]}...", actual=list(map(str, frame.columns))[:6])
-        if ignored:
-            log.warning("%s: columns that are not coordinates of the model were ignored: %s",
-                        source, ", ".join(ignored))
+        by_name = _columns_by_coordinate(frame, names, motion_type, source)
+        q, missing, filled = self._coordinates(frame, time_s, by_name, degrees, osim_model, names,
+                                               motion_type, required_coordinates, source)
+        timings["read_s"] = time.perf_counter() - tic - timings["model_s"]
 
+        tic = time.perf_counter()
+        q, qd, qdd = self._derivatives(time_s, q, accelerations, names, source)
+        timings["filter_s"] = time.perf_counter() - tic
+
+        tic = time.perf_counter()
+        tau = self._solve(osim_model, state, coords, names, time_s, q, qd, qdd)
+        timings["solve_s"] = time.perf_counter() - tic
+
+        self._store_results(time_s, names, motion_type, q, qd, qdd, tau)
+        self.missing_coordinates_ = missing
+        self.in_degrees_ = bool(degrees)
+        self.interpolated_frames_ = [int(i) for i in filled]
+        self.external_loads_ = ext_info
+        self.timings_s_ = timings
+        self.frames_per_s_ = len(time_s) / timings["solve_s"] if timings["solve_s"] > 0 else float("inf")
+        self.header_, self.metadata_ = self._describe(source, osim_model, missing, filled)
+        return self
+
+    # -- the steps of run ---------------------------------------------------------------------
+    def _coordinates(self, frame, time_s, by_name, degrees, model, names, motion_type,
+                     required_coordinates, source):
+        """(T, C) coordinates in the model's order (radians / m), missing names, filled rows.
+
+        Coordinates the motion has are gap-filled and converted to radians; absent ones follow
+        their coupler (coupled coordinates) or keep their default value.
+        """
+        osim = opensim()
+        coords = model.getCoordinateSet()
+        n = len(time_s)
         present = [nm for nm in names if nm in by_name]
         values = frame[[by_name[nm] for nm in present]].to_numpy(dtype=float, copy=True)
-        filled = _fill_gaps(values, time_s, self.max_gap_s, present, source)
+        filled = _fill_gaps(values, time_s, self.config.max_gap_s, present, source)
         if degrees:
             rot = [j for j, nm in enumerate(present) if motion_type[nm] == osim.Coordinate.Rotational]
             values[:, rot] = np.deg2rad(values[:, rot])
 
-        # Coordinates absent from the motion: coupled ones follow their coupler, others default.
         q = np.empty((n, len(names)))
         couplers = _coupler_functions(model)
         missing = [nm for nm in names if nm not in by_name]
         if required_coordinates is not None:
-            wanted = set(required_coordinates)
-            free = [nm for nm in missing if nm in wanted
-                    and not coords.get(names.index(nm)).getDefaultLocked()
-                    and not (nm in couplers and couplers[nm][0] in by_name)]
-            if free:
-                raise ValidationError(
-                    "the motion lacks gait coordinates the model leaves free (their torques "
-                    "would be those of the default pose)", path=source, column=free[0],
-                    expected="a column for each pelvis, leg and lumbar coordinate the model does "
-                             "not lock or couple",
-                    actual=f"{len(free)} missing: {', '.join(free[:5])}{', ...' if len(free) > 5 else ''}")
+            _check_required(missing, set(required_coordinates), coords, names, couplers, by_name, source)
         for j, nm in enumerate(present):
             q[:, names.index(nm)] = values[:, j]
         for nm in missing:
             k = names.index(nm)
             if nm in couplers and couplers[nm][0] in by_name:
                 indep, fn = couplers[nm]
-                x = q[:, names.index(indep)]
-                arg = osim.Vector(1, 0.0)
-                col = np.empty(n)
-                for i in range(n):
-                    arg.set(0, float(x[i]))
-                    col[i] = fn.calcValue(arg)
-                q[:, k] = col
+                q[:, k] = _coupled_values(fn, q[:, names.index(indep)])
             else:
                 q[:, k] = coords.get(k).getDefaultValue()
-        timings["read_s"] = time.perf_counter() - tic - timings["model_s"]
+        return q, missing, filled
 
-        tic = time.perf_counter()
-        q, qd, qdd = smooth_derivatives(time_s, q, self.lowpass_hz, self.lowpass_order, source=source)
-        replaced = self._measured_accelerations(accelerations, names, n, source)
+    def _derivatives(self, time_s, q, accelerations, names, source):
+        """Filtered coordinates, speeds and accelerations; measured accelerations replace some."""
+        cfg = self.config
+        q, qd, qdd = smooth_derivatives(time_s, q, cfg.lowpass_hz, cfg.lowpass_order, source=source)
+        replaced = self._measured_accelerations(accelerations, names, len(time_s), source)
         if replaced:
             cols = list(replaced)
             measured = np.column_stack([replaced[c] for c in cols])
-            if self.lowpass_hz is not None:
+            if cfg.lowpass_hz is not None:
                 measured = lowpass(measured, 1.0 / float(np.median(np.diff(time_s))),
-                                   float(self.lowpass_hz), int(self.lowpass_order))
+                                   float(cfg.lowpass_hz), int(cfg.lowpass_order))
             for j, c in enumerate(cols):
                 qdd[:, names.index(c)] = measured[:, j]
         self.measured_accelerations_ = list(replaced)
-        timings["filter_s"] = time.perf_counter() - tic
+        return q, qd, qdd
 
+    def _solve(self, model, state, coords, names, time_s, q, qd, qdd) -> np.ndarray:
+        """(T, C) generalized forces of every frame, from OpenSim's InverseDynamicsSolver."""
+        osim = opensim()
+        n = len(time_s)
         # Where each coordinate sits in the state's Q and U vectors (mobility order).
         q_index, u_index = self._state_indices(model, state, coords, names)
         nu = state.getNU()
         q_state = np.asarray(state.getQ().to_numpy(), dtype=float)
-
-        tic = time.perf_counter()
         solver = osim.InverseDynamicsSolver(model)
         tau = np.empty((n, len(names)))
         # Whole state vectors per frame (numpy -> SimTK::Vector in one call): far fewer SWIG
@@ -595,10 +645,13 @@ class InverseDynamics(BaseInverseDynamics):
             state.setQ(from_mat(q_rows[i]))
             state.setU(from_mat(u_rows[i]))
             tau[i] = solver.solve(state, from_mat(udot_rows[i])).to_numpy()[u_index]
-        timings["solve_s"] = time.perf_counter() - tic
+        return tau
 
-        # OpenSim's ID tool names: _moment for rotational coordinates, _force for the rest
-        # (translations and coupled coordinates such as knee_angle_r_beta).
+    def _store_results(self, time_s, names, motion_type, q, qd, qdd, tau) -> None:
+        """The time-indexed result tables, named as OpenSim's ID tool names them."""
+        osim = opensim()
+        # _moment for rotational coordinates, _force for the rest (translations and coupled
+        # coordinates such as knee_angle_r_beta).
         columns = [nm + ("_moment" if motion_type[nm] == osim.Coordinate.Rotational else "_force")
                    for nm in names]
         index = pd.Index(time_s, name="time")
@@ -606,14 +659,6 @@ class InverseDynamics(BaseInverseDynamics):
         self.coordinates_ = pd.DataFrame(q, index=index, columns=names)
         self.speeds_ = pd.DataFrame(qd, index=index, columns=names)
         self.accelerations_ = pd.DataFrame(qdd, index=index, columns=names)
-        self.missing_coordinates_ = missing
-        self.in_degrees_ = bool(degrees)
-        self.interpolated_frames_ = [int(i) for i in filled]
-        self.external_loads_ = ext_info
-        self.timings_s_ = timings
-        self.frames_per_s_ = n / timings["solve_s"] if timings["solve_s"] > 0 else float("inf")
-        self.header_, self.metadata_ = self._describe(source, model, missing, filled)
-        return self
 
     @staticmethod
     def _measured_accelerations(acc, names, n, source) -> dict[str, np.ndarray]:
@@ -668,8 +713,9 @@ class InverseDynamics(BaseInverseDynamics):
         return np.asarray(q_index), np.asarray(u_index)
 
     def _describe(self, source, model, missing, filled) -> tuple[str, dict[str, str]]:
-        filt = ("none (coordinates differentiated unfiltered)" if self.lowpass_hz is None else
-                f"{float(self.lowpass_hz):g} Hz zero-phase Butterworth (order {self.lowpass_order} "
+        cfg = self.config
+        filt = ("none (coordinates differentiated unfiltered)" if cfg.lowpass_hz is None else
+                f"{float(cfg.lowpass_hz):g} Hz zero-phase Butterworth (order {cfg.lowpass_order} "
                 "forward and backward)")
         lines = [
             "Inverse dynamics: OpenSim InverseDynamicsSolver, biofatigue.dynamics.InverseDynamics",
@@ -677,15 +723,15 @@ class InverseDynamics(BaseInverseDynamics):
             f"model: {model.getName()} (mass {model.getTotalMass(model.getWorkingState()):.3f} kg)"
             if model.hasSystem() else f"model: {model.getName()}",
             f"low-pass: {filt}; derivatives of a quintic interpolating spline",
-            "actuators excluded (net generalized forces)" if self.exclude_actuators else
+            "actuators excluded (net generalized forces)" if cfg.exclude_actuators else
             "actuators included as in the model",
             "units: N m for _moment columns, N for _force columns",
         ]
-        if self.external_loads is None:
+        if cfg.external_loads is None:
             has_pelvis = model.getCoordinateSet().contains("pelvis_ty")
             lines.append(NO_EXTERNAL_LOADS_NOTE if has_pelvis else "No external loads were applied.")
         else:
-            lines.append(f"external loads: {self.external_loads}")
+            lines.append(f"external loads: {cfg.external_loads}")
         if missing:
             lines.append("coordinates not in the motion (default value or coupler): " + ", ".join(missing))
         if len(filled):
@@ -694,15 +740,15 @@ class InverseDynamics(BaseInverseDynamics):
             lines.append("accelerations measured, not differentiated, for: "
                          + ", ".join(self.measured_accelerations_))
         meta = {
-            "external_loads": "none" if self.external_loads is None else Path(self.external_loads).name,
-            "lowpass_hz": "none" if self.lowpass_hz is None else f"{float(self.lowpass_hz):g}",
+            "external_loads": "none" if cfg.external_loads is None else Path(cfg.external_loads).name,
+            "lowpass_hz": "none" if cfg.lowpass_hz is None else f"{float(cfg.lowpass_hz):g}",
         }
         return "\n".join(line.replace("=", "-") for line in lines), meta
 
     def write(self, path: str | PathLike) -> Path:
         """Write ``forces_`` as an OpenSim ``.sto`` (header states the assumptions), atomically."""
         if not hasattr(self, "forces_"):
-            raise ValidationError("compute() has not been run", expected="compute() first",
+            raise ValidationError("run() has not been called", expected="run() first",
                                   actual="no results")
         return write_table(path, self.forces_, in_degrees=False, metadata=self.metadata_,
                            header=self.header_)

@@ -29,9 +29,6 @@ class BaseInverseDynamics(Stage):
     header_: str
     metadata_: dict[str, str]
 
-    def run(self, motion: Any) -> BaseInverseDynamics:  # pragma: no cover - interface
+    def run(self, motion: Any, model: Any = None) -> BaseInverseDynamics:  # pragma: no cover - interface
+        """Compute ``forces_`` of ``motion`` with ``model`` (the model is data, as the motion is)."""
         raise NotImplementedError
-
-    def compute(self, *args, **kwargs) -> BaseInverseDynamics:
-        """The former name of :meth:`run`, kept for existing scripts."""
-        return self.run(*args, **kwargs)

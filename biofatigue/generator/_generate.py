@@ -223,7 +223,7 @@ def _imu_frame_positions(model, labels: list[str]) -> dict[str, list[float]]:
 
 def _truth_torques(model, motion: Motion, seg, cfg: SynthConfig, path: Path, sub: str, visit: str) -> None:
     df = motion.coordinates_frame(degrees=False, rows=slice(seg.start, seg.stop))
-    idyn = InverseDynamics(model, lowpass_hz=cfg.id_lowpass_hz).run(df, in_degrees=False)
+    idyn = InverseDynamics(lowpass_hz=cfg.id_lowpass_hz).run(df, model, in_degrees=False)
     idyn.header_ = (f"{TRUTH_NOTE}\nTrue generalized forces of subject {sub}, visit {visit}, "
                     f"segment {seg.name}: OpenSim inverse dynamics on the true motion with the "
                     f"subject's model.\n" + idyn.header_)

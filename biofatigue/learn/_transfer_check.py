@@ -83,7 +83,7 @@ def _write_target_trial(out: Path, motion: Path, strides: dict[str, Path], model
     """A run-directory trial of a true motion: ik.mot (the truth), id.sto (OpenSim ID), strides."""
     out.mkdir(parents=True, exist_ok=True)
     shutil.copyfile(motion, out / IK_FILE)
-    stage = InverseDynamics(model).run(read_table(motion))
+    stage = InverseDynamics().run(read_table(motion), model)
     stage.write(out / ID_FILE)
     for foot, path in strides.items():
         shutil.copyfile(path, out / foot_strides_file(foot))

@@ -289,8 +289,8 @@ def _id_run(ctx: TrialContext, p: IdStepParams) -> StepOutcome:
     if p.pelvis_acceleration == "sacrum_imu":
         accelerations = pelvis_accelerations(ctx, ctx.path(MODEL_FILE), motion.data.index.to_numpy())
         notes.append("pelvis translation accelerations from the sacrum accelerometer")
-    stage = InverseDynamics(ctx.path(MODEL_FILE), **dataclasses.asdict(p.stage_config()))
-    stage.run(motion, accelerations=accelerations)
+    stage = InverseDynamics(p.stage_config())
+    stage.run(motion, ctx.path(MODEL_FILE), accelerations=accelerations)
     stage.write(ctx.path(ID_FILE))
     write_table(ctx.path(ID_ACCELERATIONS_FILE), stage.accelerations_, in_degrees=False,
                 header="\n".join(["generalized accelerations used by inverse dynamics (rad/s^2, m/s^2)",

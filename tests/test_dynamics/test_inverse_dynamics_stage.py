@@ -31,7 +31,7 @@ def test_pendulum_matches_analytic_torque_unfiltered(tmp_path):
     # Through a .mot in degrees, as IK writes it: tau = I_pivot q'' + m g l sin(q) (+z positive).
     frame, q, qdd = swing_motion(degrees=True)
     mot = write_table(tmp_path / "swing.mot", frame, in_degrees=True)
-    stage = InverseDynamics(pendulum_model(), lowpass_hz=None).run(mot)
+    stage = InverseDynamics(lowpass_hz=None).run(mot, pendulum_model())
     tau = stage.forces_["swing_moment"].to_numpy()
     assert list(stage.forces_.columns) == ["swing_moment"]
     assert _rel_err(tau, analytic_torque(q, qdd)) < 1e-6
@@ -45,7 +45,7 @@ def test_pendulum_matches_analytic_torque_unfiltered(tmp_path):
 def test_pendulum_with_external_force(tmp_path):
     frame, q, qdd = swing_motion()
     xml, force = write_external_loads(tmp_path, frame.index.to_numpy())
-    stage = InverseDynamics(pendulum_model(), lowpass_hz=None, external_loads=xml).run(frame)
+    stage = InverseDynamics(lowpass_hz=None, external_loads=xml).run(frame, pendulum_model())
     # the joint supplies what the external force does not: tau = I q'' + m g l sin q - (r x F)_z
     expected = analytic_torque(q, qdd) - external_torque(q, force)
     assert _rel_err(stage.forces_["swing_moment"].to_numpy(), expected) < 1e-6
@@ -60,8 +60,8 @@ def test_lowpass_removes_jitter_before_differentiation():
     noisy["swing"] = q + 0.002 * np.sin(2 * np.pi * 30.0 * t)  # 30 Hz jitter, 0.11 deg
     truth = analytic_torque(q, qdd)
     inner = slice(64, -64)
-    raw = InverseDynamics(pendulum_model(), lowpass_hz=None).run(noisy).forces_["swing_moment"]
-    filt = InverseDynamics(pendulum_model()).run(noisy).forces_["swing_moment"]  # 6 Hz default
+    raw = InverseDynamics(lowpass_hz=None).run(noisy, pendulum_model()).forces_["swing_moment"]
+    filt = InverseDynamics().run(noisy, pendulum_model()).forces_["swing_moment"]  # 6 Hz default
     raw_err = _rel_err(raw.to_numpy()[inner], truth[inner])
     filt_err = _rel_err(filt.to_numpy()[inner], truth[inner])
     assert raw_err > 0.5  # the jitter's q'' dominates unfiltered
@@ -72,33 +72,33 @@ def test_short_nan_gap_is_bridged_long_gap_is_an_error():
     frame, q, qdd = swing_motion(duration_s=2.0, rate_hz=100.0)
     gap = frame.copy()
     gap.iloc[50:53, 0] = np.nan
-    stage = InverseDynamics(pendulum_model(), lowpass_hz=None).run(gap)
+    stage = InverseDynamics(lowpass_hz=None).run(gap, pendulum_model())
     assert stage.interpolated_frames_ == [50, 51, 52]
     assert np.isfinite(stage.forces_.to_numpy()).all()
     long_gap = frame.copy()
     long_gap.iloc[50:80, 0] = np.nan
     with pytest.raises(ValidationError, match="gap of missing"):
-        InverseDynamics(pendulum_model(), lowpass_hz=None).run(long_gap)
+        InverseDynamics(lowpass_hz=None).run(long_gap, pendulum_model())
 
 
 @pytest.mark.parametrize("kwargs, match", [
     ({"lowpass_hz": 80.0}, "Nyquist"),
-    ({"lowpass_hz": -1.0}, "cut-off"),
+    ({"lowpass_hz": -1.0}, "lowpass_hz must be positive"),
     ({"lowpass_order": 0}, "filter order"),
 ])
 def test_bad_parameters(kwargs, match):
     frame, _, _ = swing_motion(duration_s=1.0, rate_hz=128.0)
     with pytest.raises(ValidationError, match=match):
-        InverseDynamics(pendulum_model(), **kwargs).run(frame)
+        InverseDynamics(**kwargs).run(frame, pendulum_model())
 
 
 def test_bad_motions():
     frame, _, _ = swing_motion(duration_s=0.03, rate_hz=100.0)
     with pytest.raises(ValidationError, match="too short"):
-        InverseDynamics(pendulum_model()).run(frame)
+        InverseDynamics().run(frame, pendulum_model())
     other = pd.DataFrame({"not_a_coordinate": np.zeros(20)}, index=pd.Index(np.arange(20) / 100.0, name="time"))
     with pytest.raises(ValidationError, match="no column named after a model coordinate"):
-        InverseDynamics(pendulum_model()).run(other)
+        InverseDynamics().run(other, pendulum_model())
 
 
 def test_external_loads_validation(tmp_path):
@@ -111,7 +111,7 @@ def test_external_loads_validation(tmp_path):
     # data covering only the first second of a two-second motion
     short_xml, _ = write_external_loads(tmp_path, t[t <= 1.0], name="short")
     with pytest.raises(ValidationError, match="do not cover") as exc:
-        InverseDynamics(model, external_loads=short_xml).run(frame)
+        InverseDynamics(external_loads=short_xml).run(frame, model)
     assert "[0, 2] s" in str(exc.value) and "[0, 1] s" in str(exc.value)
     # a column the force needs is missing from the data file
     xml, _ = write_external_loads(tmp_path, t, name="cols")
@@ -155,7 +155,7 @@ def test_gait_cycle_matches_opensim_id_tool(tmp_path, reference_model_path, refe
     tool.run()
     ref = read_table(tmp_path / "tool.sto").data
 
-    stage = InverseDynamics(reference_model_path, lowpass_hz=None).run(reference_gait_path)
+    stage = InverseDynamics(lowpass_hz=None).run(reference_gait_path, reference_model_path)
     ours = stage.forces_
     assert set(ours.columns) == set(ref.columns)  # OpenSim's names, incl. knee_angle_r_beta_force
     inner = slice(12, -12)
@@ -181,16 +181,16 @@ def test_measured_base_acceleration_replaces_unobserved_translation():
     cart_acc = 1.5 * np.sin(2 * np.pi * 1.3 * t)
     motion = frame.assign(cart_x=0.0)  # the translation itself is not observed
     acc = pd.DataFrame({"cart_x": cart_acc}, index=frame.index)
-    stage = InverseDynamics(cart_pendulum_model(), lowpass_hz=None).run(motion, accelerations=acc)
+    stage = InverseDynamics(lowpass_hz=None).run(motion, cart_pendulum_model(), accelerations=acc)
     expected = cart_torque(q, qdd, cart_acc)
     assert _rel_err(stage.forces_["swing_moment"].to_numpy(), expected) < 1e-6
     assert stage.measured_accelerations_ == ["cart_x"]
-    without = InverseDynamics(cart_pendulum_model(), lowpass_hz=None).run(motion)
+    without = InverseDynamics(lowpass_hz=None).run(motion, cart_pendulum_model())
     assert _rel_err(without.forces_["swing_moment"].to_numpy(), expected) > 0.1
     with pytest.raises(ValidationError, match="does not have"):
-        InverseDynamics(cart_pendulum_model()).run(motion, accelerations=acc.rename(columns={"cart_x": "x"}))
+        InverseDynamics().run(motion, cart_pendulum_model(), accelerations=acc.rename(columns={"cart_x": "x"}))
     with pytest.raises(ValidationError, match="do not match"):
-        InverseDynamics(cart_pendulum_model()).run(motion, accelerations=acc.iloc[:-3])
+        InverseDynamics().run(motion, cart_pendulum_model(), accelerations=acc.iloc[:-3])
 
 
 def test_body_origin_acceleration_from_a_mounted_imu():

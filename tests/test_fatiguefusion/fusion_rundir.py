@@ -45,7 +45,7 @@ def run_dir_from_truth(data_root: Path, run: Path) -> Path:
             motion = truth / sub / f"st_{cond}_coordinates.mot"
             shutil.copyfile(motion, trial / "ik.mot")
             shutil.copyfile(truth / sub / "model.osim", trial / "model.osim")
-            InverseDynamics(truth / sub / "model.osim").run(read_table(motion)).write(trial / "id.sto")
+            InverseDynamics().run(read_table(motion), truth / sub / "model.osim").write(trial / "id.sto")
             for foot in ("right", "left"):
                 shutil.copyfile(truth / sub / f"st_{cond}_{foot}_foot_strides.csv", trial / f"strides_{foot}.csv")
     pd.DataFrame(rows).to_csv(run / "subjects.csv", index=False)

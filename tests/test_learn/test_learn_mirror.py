@@ -75,8 +75,8 @@ def test_inverse_dynamics_of_the_mirrored_motion_is_the_mirrored_torque():
     q = _motion(2)
     qm = pd.DataFrame(mirror(q.to_numpy(), Q_COLS), columns=Q_COLS, index=q.index)
     model = build_model(imu_frames=False)
-    t = InverseDynamics(model, lowpass_hz=None).run(_radians(q)).forces_[T_COLS].to_numpy()
-    tm = InverseDynamics(model, lowpass_hz=None).run(_radians(qm)).forces_[T_COLS].to_numpy()
+    t = InverseDynamics(lowpass_hz=None).run(_radians(q), model).forces_[T_COLS].to_numpy()
+    tm = InverseDynamics(lowpass_hz=None).run(_radians(qm), model).forces_[T_COLS].to_numpy()
     inner = slice(5, -5)  # away from the spline ends
     scale = np.abs(t[inner]).max(axis=0) + 1.0
     err = np.abs(tm[inner] - mirror(t, T_COLS)[inner]) / scale

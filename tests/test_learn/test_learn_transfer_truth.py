@@ -51,7 +51,7 @@ def truth_run(tmp_path_factory):
             out = run / sub / f"st_{cond}"
             out.mkdir(parents=True)
             shutil.copyfile(truth / sub / f"st_{cond}_coordinates.mot", out / "ik.mot")
-            InverseDynamics(truth / sub / "model.osim").run(read_table(out / "ik.mot")).write(out / "id.sto")
+            InverseDynamics().run(read_table(out / "ik.mot"), truth / sub / "model.osim").write(out / "id.sto")
             for foot in ("left", "right"):
                 shutil.copyfile(truth / sub / f"st_{cond}_{foot}_foot_strides.csv", out / f"strides_{foot}.csv")
     (run / "run.json").write_text(json.dumps({"dataset_root": str(root)}))
