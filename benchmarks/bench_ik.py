@@ -177,7 +177,7 @@ def vs_opensim(seconds: float, rate_hz: float) -> None:
     for name, model, labels, cfg in cases:
         rec = virtual_recording(model, motion, labels, sampling_rate_hz=rate_hz, mounting_deg=mounting,
                                 earth_heading_deg=40.0, noise=DEFAULT_NOISE, seed=4)
-        cal = ImuCalibration().calibrate(OrientationTable(rec.time_s, rec.labels, rec.quaternions_earth),
+        cal = ImuCalibration().run(OrientationTable(rec.time_s, rec.labels, rec.quaternions_earth),
                                          model, gyro_rad_s=rec.gyro_rad_s, acc_m_s2=rec.acc_m_s2)
         out = {}
         for engine in ("opensim", "vectorised"):

@@ -151,10 +151,6 @@ class ImuCalibration(Stage):
         self.config = config or CalibrationConfig()
 
     # ------------------------------------------------------------------------------------
-    def calibrate(self, *args, **kwargs) -> ImuCalibration:
-        """The former name of :meth:`run`, kept for existing scripts."""
-        return self.run(*args, **kwargs)
-
     def run(self, orientations: Any, model: Any = None, *, gyro_rad_s: np.ndarray | None = None,
                   acc_m_s2: np.ndarray | None = None) -> ImuCalibration:
         """Run the calibration; results in ``model_``, ``orientations_``, ``result_``.

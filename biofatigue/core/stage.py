@@ -20,8 +20,10 @@ Each stage kind has a base class (``BaseEventDetector``, ``BaseInverseDynamics``
 derive from :class:`Stage`. A new stage is written against that base: subclass it, take the
 config in ``__init__``, implement ``run``.
 
-The action methods' former names (``calibrate``, ``detect``, ``compute``, ``calculate``,
-``estimate``) remain as aliases of ``run`` for existing scripts.
+``run`` is a stage's only public action method: there are no other names for it
+(``tests/test_architecture.py`` checks that no stage defines ``calibrate``, ``detect``,
+``compute``, ``calculate`` or ``estimate``). Data a stage works on, the OpenSim model included, is
+an argument of ``run``, not of the constructor.
 """
 
 from __future__ import annotations

@@ -26,7 +26,3 @@ class OrientationEstimator(Stage):
 
     def run(self, recording) -> OrientationEstimator:  # pragma: no cover - interface
         raise NotImplementedError
-
-    def estimate(self, *args, **kwargs) -> OrientationEstimator:
-        """The former name of :meth:`run`, kept for existing scripts."""
-        return self.run(*args, **kwargs)

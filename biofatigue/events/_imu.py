@@ -165,7 +165,7 @@ class ImuEventDetector(BaseEventDetector):
     >>> det = ImuEventDetector().run(foot_df, foot="left")  # doctest: +SKIP
     >>> det.strides_[["ic_times", "stride_times", "stride_lengths"]]  # doctest: +SKIP
 
-    Besides the :class:`BaseEventDetector` results, ``detect`` sets ``sagittal_axis_`` (unit
+    Besides the :class:`BaseEventDetector` results, ``run`` sets ``sagittal_axis_`` (unit
     vector in the sensor frame, toes-up positive), ``sagittal_rate_rad_s_`` (T,),
     ``ic_times_s_``/``fo_times_s_`` (event times between samples, as in the stride table),
     ``stance_intervals_`` (K, 2) half-open zero-velocity intervals, ``orientation_source_``
@@ -395,7 +395,7 @@ def detect_strides(feet: dict[str, pd.DataFrame], config: ImuEventConfig | None 
     ----------
     feet
         ``{"left": df, "right": df}`` (either may be absent), each as for
-        :meth:`ImuEventDetector.detect`.
+        :meth:`ImuEventDetector.run`.
     config
         Shared detector settings.
     heading_rad

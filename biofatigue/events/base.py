@@ -44,10 +44,6 @@ class BaseEventDetector(Stage):
     def run(self, *args, **kwargs) -> BaseEventDetector:  # pragma: no cover - interface
         raise NotImplementedError
 
-    def detect(self, *args, **kwargs) -> BaseEventDetector:
-        """The former name of :meth:`run`, kept for existing scripts."""
-        return self.run(*args, **kwargs)
-
     @property
     def events_(self) -> pd.DataFrame:
         """All events in time order: ``foot, event ('IC'/'FO'), sample, time_s``."""

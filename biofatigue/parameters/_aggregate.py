@@ -113,9 +113,6 @@ class GaitParameters(Stage):
     def __init__(self, config: GaitParametersConfig | None = None) -> None:
         self.config = config or GaitParametersConfig()
 
-    def calculate(self, *args, **kwargs) -> GaitParameters:
-        """The former name of :meth:`run`, kept for existing scripts."""
-        return self.run(*args, **kwargs)
 
     def run(self, strides: pd.DataFrame) -> GaitParameters:
         """Aggregate ``strides`` (the events stage's table, several groups allowed)."""

@@ -137,7 +137,7 @@ def _official_case(path):
     rec = virtual_recording(model, WalkingMotion(static_s=2.5, walk_s=4.0), labels, sampling_rate_hz=64.0,
                             mounting_deg=mounting, earth_heading_deg=-70.0, noise=DEFAULT_NOISE, seed=2)
     table = OrientationTable(rec.time_s, rec.labels, rec.quaternions_earth)
-    cal = ImuCalibration().calibrate(table, model, gyro_rad_s=rec.gyro_rad_s, acc_m_s2=rec.acc_m_s2)
+    cal = ImuCalibration().run(table, model, gyro_rad_s=rec.gyro_rad_s, acc_m_s2=rec.acc_m_s2)
     return rec, cal
 
 
