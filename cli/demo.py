@@ -10,12 +10,12 @@ from __future__ import annotations
 
 import json
 import time
-import tomllib
 from pathlib import Path
 from typing import Any
 
 import click
 
+from biofatigue.core.config import read_toml
 from biofatigue.errors import ValidationError
 from biofatigue.cli.main import cli
 from biofatigue.provenance import run_record, write_json_atomic
@@ -26,12 +26,7 @@ PLACEHOLDERS = ("out", "workers")
 
 def load_demo(path: Path) -> dict[str, Any]:
     """Read and check a demo declaration (``[demo]`` and ``[[steps]]`` with name/run/outputs)."""
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ValidationError(f"cannot read the demo declaration: {exc}", path=path) from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ValidationError(f"not valid TOML: {exc}", path=path) from None
+    data, _ = read_toml(path, what="demo declaration")
     steps = data.get("steps")
     if not isinstance(steps, list) or not steps:
         raise ValidationError("no [[steps]] in the demo declaration", path=path, column="steps",

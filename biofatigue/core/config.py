@@ -23,6 +23,9 @@ from biofatigue.errors import ValidationError
 def read_toml(path: str | PathLike, *, what: str) -> tuple[dict[str, Any], str]:
     """Read a TOML file: ``(data, text)`` (the text for :func:`line_locator`).
 
+    The one reader of biofatigue's TOML files (pipeline and demo declarations, training
+    configurations); :func:`build_params` turns their tables into configuration dataclasses.
+
     Parameters
     ----------
     path
@@ -38,7 +41,7 @@ def read_toml(path: str | PathLike, *, what: str) -> tuple[dict[str, Any], str]:
     Raises
     ------
     ValidationError
-        A missing or unreadable file, or text that is not TOML.
+        A missing or unreadable file, or text that is not TOML (with the line TOML names).
     """
     path = Path(path)
     try:
@@ -50,7 +53,9 @@ def read_toml(path: str | PathLike, *, what: str) -> tuple[dict[str, Any], str]:
     try:
         return tomllib.loads(text), text
     except tomllib.TOMLDecodeError as exc:
-        raise ValidationError(f"not valid TOML: {exc}", path=path) from None
+        m = re.search(r"line (\d+)", str(exc))
+        raise ValidationError(f"not valid TOML: {exc}", path=path,
+                              line=int(m.group(1)) if m else None) from None
 
 
 def _type_name(hint: Any) -> str:

@@ -17,13 +17,12 @@ import dataclasses
 import hashlib
 import json
 import re
-import tomllib
 from dataclasses import dataclass
 from os import PathLike
 from pathlib import Path
 from typing import Any
 
-from biofatigue.core.config import build_params, describe, line_locator  # noqa: F401  (build_params: re-exported)
+from biofatigue.core.config import build_params, describe, line_locator, read_toml  # noqa: F401  (build_params: re-exported)
 from biofatigue.errors import ValidationError
 from biofatigue.pipeline._steps import STEPS
 from biofatigue.resources import pipeline_file
@@ -258,11 +257,5 @@ def load_pipeline(name_or_path: str | PathLike = "duo_gait") -> PipelineSpec:
         expected vs actual), a stage whose prerequisite stage is not declared.
     """
     path = pipeline_file(name_or_path)
-    text = Path(path).read_text(encoding="utf-8")
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        m = re.search(r"line (\d+)", str(exc))
-        raise ValidationError(f"not valid TOML: {exc}", path=path,
-                              line=int(m.group(1)) if m else None) from None
+    data, text = read_toml(path, what="pipeline file")
     return parse_pipeline(data, path=str(path), text=text)
