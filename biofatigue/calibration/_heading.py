@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from biofatigue.core.imu import still_mask_smoothed, zupt_positions_y_up
+from biofatigue.core.imu import still_mask_smoothed, zupt_trajectory
 from biofatigue.core.rotations import axis_vector, to_rotation
 from biofatigue.errors import ValidationError
 
@@ -147,7 +147,7 @@ def walking_heading(time_s: np.ndarray, foot_quaternions: np.ndarray, foot_acc_m
         thr = max(gyro_threshold_rad_s, float(np.percentile(gn, 20)) * 1.2)
         stance = still_mask_smoothed(gn, fn, fs, thr, acc_tolerance_m_s2, smoothing_s)
         stance[0] = True  # the walk starts from the static window
-        p = zupt_positions_y_up(time_s[sl], q, f, stance)
+        _, p = zupt_trajectory(f, to_rotation(q), stance, sampling_rate_hz=fs, up_axis="y")
         # stance phases -> mean position of each
         edges = np.flatnonzero(np.diff(np.concatenate([[0], stance.astype(int), [0]])))
         centres = [p[a:b].mean(axis=0) for a, b in zip(edges[::2], edges[1::2])]

@@ -4,13 +4,9 @@ Two frames meet here, and every function says which it works in: the sensors' Ea
 (z up: the event detector's foot orientation and trajectory) and OpenSim ground (y up: the
 calibration's walking-direction heading, after the sensor-to-OpenSim rotation).
 
-Two zero-velocity-updated integrators live here, one per use, and differ on purpose:
-:func:`zupt_trajectory` (z up, fixed sample interval, velocity integrated into each stance's
-first sample before the drift is removed: stride lengths of the event detector) and
-:func:`zupt_positions_y_up` (y up, the samples' own times, stance velocity zero from its first
-sample: the calibration's walking direction). Replacing one by the other changes the event
-detector's stride lengths or the calibration's heading in the last digits, so each keeps the
-rule its stage was validated with.
+One zero-velocity-updated integrator, :func:`zupt_trajectory`, serves both: the event
+detector's stride lengths (world z up) and the calibration's walking direction (OpenSim ground,
+y up); the caller names the up axis.
 
 Foot orientation and trajectory from a foot IMU (zero-velocity updates in stance):
 
@@ -34,7 +30,7 @@ from scipy.spatial.transform import Rotation, Slerp
 
 from biofatigue.consts import GRAVITY_M_S2
 from biofatigue.errors import ValidationError
-from biofatigue.core.rotations import align_vectors, tilt_to_up, to_rotation
+from biofatigue.core.rotations import align_vectors, tilt_from_gravity, up_vector
 from biofatigue.core.signal import runs
 
 UP = np.array([0.0, 0.0, 1.0])
@@ -92,7 +88,7 @@ def foot_orientation(gyr_rad_s: np.ndarray, acc_m_s2: np.ndarray, sampling_rate_
     mids = ((stance_starts + stance_stops) // 2).astype(int)
     acc_means = np.array([acc_m_s2[a:b].mean(axis=0) for a, b in zip(stance_starts, stance_stops)])
     if quat_wxyz is None:
-        q0 = tilt_to_up(acc_means[0], UP).as_quat(scalar_first=True)
+        q0 = tilt_from_gravity(acc_means[0], up_axis="z").as_quat(scalar_first=True)
         # start the integration at the first stance so the first anchor needs no correction
         back = integrate_gyroscope(gyr_rad_s[: mids[0] + 1][::-1] * -1.0, 1.0 / sampling_rate_hz,
                                    q0)[::-1]
@@ -115,16 +111,39 @@ def foot_orientation(gyr_rad_s: np.ndarray, acc_m_s2: np.ndarray, sampling_rate_
     return c_all * base
 
 
-def zupt_trajectory(acc_m_s2: np.ndarray, orientation: Rotation, sampling_rate_hz: float,
-                    stance: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Velocity and position (world, z up) by zero-velocity-updated double integration.
+def zupt_trajectory(acc_m_s2: np.ndarray, orientation: Rotation, stance: np.ndarray, *,
+                    sampling_rate_hz: float, up_axis: str) -> tuple[np.ndarray, np.ndarray]:
+    """Velocity and position of a sensor by zero-velocity-updated double integration.
 
-    Returns ``(velocity_m_s, position_m)``, each (T, 3); position starts at 0 and is held
-    constant during stance.
+    The specific force is rotated to the world frame and gravity (along ``up_axis``) removed.
+    Each swing (a run of non-stance samples) is integrated (trapezoid, fixed sample interval)
+    from zero velocity at the last stance sample before it up to the first stance sample after
+    it; the velocity reached there (drift) is removed linearly over the swing, so that it is zero
+    at both stance samples. A swing at the start or the end of the recording is not de-drifted.
+    Stance velocity is zero; position is the trapezoidal integral of the velocity.
+
+    Parameters
+    ----------
+    acc_m_s2
+        (T, 3) specific force in the sensor frame (m/s^2).
+    orientation
+        T sensor-to-world rotations.
+    stance
+        (T,) booleans, True on stance (zero-velocity) samples.
+    sampling_rate_hz
+        Sampling rate (Hz).
+    up_axis
+        The world frame's up axis: ``"z"`` (the sensors' Earth frame) or ``"y"`` (OpenSim ground).
+
+    Returns
+    -------
+    velocity_m_s, position_m
+        (T, 3) each, in the world frame; position starts at the origin and is constant in stance.
     """
     dt = 1.0 / sampling_rate_hz
+    stance = np.asarray(stance, dtype=bool)
     n = len(acc_m_s2)
-    a_world = orientation.apply(acc_m_s2) - GRAVITY_M_S2 * UP
+    a_world = orientation.apply(acc_m_s2) - GRAVITY_M_S2 * up_vector(up_axis)
     vel = np.zeros((n, 3))
     starts, stops = runs(~stance)
     for a, b in zip(starts, stops):
@@ -220,49 +239,6 @@ def still_mask(gyr_rad_s: np.ndarray, acc_m_s2: np.ndarray, max_gyro_rad_s: floa
     """
     return (np.linalg.norm(gyr_rad_s, axis=1) < max_gyro_rad_s) & (
         np.abs(np.linalg.norm(acc_m_s2, axis=1) / GRAVITY_M_S2 - 1.0) < max_acc_deviation_rel)
-
-
-def zupt_positions_y_up(time_s: np.ndarray, quaternions: np.ndarray, acc_m_s2: np.ndarray,
-                    stance: np.ndarray) -> np.ndarray:
-    """Foot-sensor position (T, 3) by double integration with zero-velocity updates.
-
-    Velocity is integrated from the specific force rotated to the y-up frame (gravity removed),
-    set to zero on stance samples, and de-drifted linearly over each swing so that it ends at zero.
-
-    Parameters
-    ----------
-    time_s
-        (T,) sample times (s).
-    quaternions
-        (T, 4) w-first orientations of the foot sensor in the y-up frame.
-    acc_m_s2
-        (T, 3) specific force in the sensor frame (m/s^2).
-    stance
-        (T,) booleans, True on stance samples (velocity set to zero).
-
-    Returns
-    -------
-    ndarray
-        (T, 3) sensor positions (m) in the y-up frame, starting at the origin.
-    """
-    r = to_rotation(quaternions)
-    a = r.apply(acc_m_s2) - np.array([0.0, GRAVITY_M_S2, 0.0])
-    dt = np.diff(time_s, prepend=time_s[0])
-    v = np.zeros_like(a)
-    for k in range(1, len(a)):
-        v[k] = 0.0 if stance[k] else v[k - 1] + 0.5 * (a[k] + a[k - 1]) * dt[k]
-    # linear drift removal over each swing (between a stance end and the next stance start)
-    idx = np.flatnonzero(np.diff(stance.astype(int)) != 0)
-    k = 0
-    while k < len(idx) - 1:
-        s0, s1 = idx[k] + 1, idx[k + 1] + 1  # swing = [s0, s1)
-        if not stance[s0] and s1 < len(v) and stance[s1]:
-            drift = v[s1 - 1]
-            frac = (time_s[s0:s1] - time_s[s0 - 1]) / (time_s[s1] - time_s[s0 - 1])
-            v[s0:s1] -= frac[:, None] * drift
-        k += 1
-    p = np.concatenate([[np.zeros(3)], np.cumsum(0.5 * (v[1:] + v[:-1]) * dt[1:, None], axis=0)])
-    return p
 
 
 def check_sensor_signals(n_frames: int, labels: list[str], **signals: np.ndarray | None) -> None:

@@ -1,10 +1,8 @@
 """Rotations and quaternions (w-first): conversions, means, axes, tilt from gravity.
 
-Two tilt-from-gravity rotations live here because they answer two questions:
-:func:`tilt_to_up` is the smallest rotation taking a measured up direction onto a frame's up
-(it keeps whatever heading the sensor had: the foot orientation's re-anchoring), and
-:func:`tilt_quaternion` the orientation of heading 0 whose up matches an accelerometer reading
-(roll and pitch only: the start of a fusion filter).
+Frames with an up axis name it explicitly (``up_axis="z"``: the sensors' Earth frame; ``"y"``:
+OpenSim ground): :func:`up_vector` and :func:`tilt_from_gravity` take it, as the IMU
+primitives of :mod:`biofatigue.core.imu` do.
 """
 
 from __future__ import annotations
@@ -111,42 +109,56 @@ def align_vectors(a: np.ndarray, b: np.ndarray) -> Rotation:
     return Rotation.from_rotvec(axis / s * math.atan2(s, c))
 
 
-def tilt_to_up(acc_m_s2: np.ndarray, up: np.ndarray) -> Rotation:
-    """Smallest rotation taking the measured specific-force direction onto ``up``.
+UP_AXES = ("y", "z")
+#: z-up frame -> y-up frame, keeping x: -90 deg about x (z -> y, y -> -z)
+_Z_UP_TO_Y_UP = Rotation.from_rotvec([-np.pi / 2, 0.0, 0.0])
+
+
+def up_vector(up_axis: str) -> np.ndarray:
+    """The unit up vector of a frame whose up axis is ``"y"`` or ``"z"``.
+
+    Raises
+    ------
+    ValidationError
+        Another axis name.
+    """
+    if up_axis not in UP_AXES:
+        raise ValidationError("unknown up axis", column="up_axis", expected=" or ".join(UP_AXES),
+                              actual=up_axis)
+    v = np.zeros(3)
+    v["xyz".index(up_axis)] = 1.0
+    return v
+
+
+def tilt_from_gravity(acc_m_s2: np.ndarray, *, up_axis: str) -> Rotation:
+    """Sensor-to-frame rotation of heading 0 whose up axis matches an accelerometer reading.
+
+    In a z-up frame ``R = Rz(0) Ry(pitch) Rx(roll)`` with ``roll = atan2(a_y, a_z)``,
+    ``pitch = atan2(-a_x, hypot(a_y, a_z))``, so that ``R^T (0, 0, 1) = a / |a|`` and the
+    sensor's x axis, projected on the horizontal plane, points along +x (heading 0). In a y-up frame
+    it is the same rotation followed by the z-up -> y-up change of frame (-90 deg about x),
+    which keeps x.
 
     Parameters
     ----------
     acc_m_s2
-        (3,) specific force of a still sensor (m/s^2), in the sensor frame.
-    up
-        (3,) unit vector: the frame's up direction.
+        (3,) specific force of a still sensor in the sensor frame (m/s^2).
+    up_axis
+        The frame's up axis, ``"z"`` or ``"y"``.
 
     Returns
     -------
     Rotation
-        The rotation (sensor -> frame, heading as it comes).
+        Sensor -> frame.
+
+    Raises
+    ------
+    ValidationError
+        An unknown ``up_axis``.
     """
-    a = acc_m_s2 / np.linalg.norm(acc_m_s2)
-    return align_vectors(a, up)
-
-
-def tilt_quaternion(acc_m_s2: np.ndarray) -> np.ndarray:
-    """Sensor-to-Earth quaternion (w-first, z up, heading 0) whose up axis matches an accelerometer reading.
-
-    ``R = Rz(0) Ry(pitch) Rx(roll)`` with ``roll = atan2(a_y, a_z)``,
-    ``pitch = atan2(-a_x, hypot(a_y, a_z))``, so that ``R^T (0, 0, 1) = a / |a|``.
-
-    Parameters
-    ----------
-    acc_m_s2
-        (3,) accelerometer reading in the sensor frame (m/s^2), normally of a still sensor.
-
-    Returns
-    -------
-    ndarray
-        (4,) w-first quaternion.
-    """
+    up_vector(up_axis)  # checks the name
     a = np.asarray(acc_m_s2, dtype=float)
     roll = np.arctan2(a[1], a[2])
     pitch = np.arctan2(-a[0], np.hypot(a[1], a[2]))
-    return Rotation.from_euler("ZYX", [0.0, pitch, roll]).as_quat(scalar_first=True)
+    r = Rotation.from_euler("ZYX", [0.0, pitch, roll])
+    return r if up_axis == "z" else _Z_UP_TO_Y_UP * r

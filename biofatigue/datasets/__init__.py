@@ -14,7 +14,6 @@ from biofatigue.datasets._fusion import (
     OrientationFusion,
     estimate_gyro_bias,
     find_still_window,
-    tilt_quaternion,
 )
 from biofatigue.datasets._index import (
     INDEX_COLUMNS,
@@ -70,5 +69,5 @@ __all__ = [
     "convert_orientations", "device_orientation_for_segment", "estimate_gyro_bias", "find_still_window", "index_dataset",
     "is_interim_file", "orientation_error", "parse_labels", "raw_counterpart", "read_interim",
     "read_physilog", "read_physilog_header", "read_sensor_file", "read_subject_info", "sensor_file_stats",
-    "sensor_orientations", "summarize_index", "tilt_quaternion", "write_interim", "write_physilog",
+    "sensor_orientations", "summarize_index", "write_interim", "write_physilog",
 ]

@@ -34,7 +34,7 @@ from ahrs.filters import EKF, Madgwick, Mahony
 
 from biofatigue.consts import ACC_COLUMNS, GYR_COLUMNS
 from biofatigue.core.imu import still_mask
-from biofatigue.core.rotations import tilt_quaternion
+from biofatigue.core.rotations import tilt_from_gravity
 from biofatigue.datasets.base import OrientationEstimator
 from biofatigue.errors import ValidationError
 
@@ -242,7 +242,7 @@ class OrientationFusion(OrientationEstimator):
         if not found:
             log.warning("%s: no still window in the first %.1f s; initial tilt from the first %.2f s anyway",
                         getattr(recording, "path", "recording"), self.config.still_search_s, self.config.still_window_s)
-        q0 = tilt_quaternion(acc[start:stop].mean(axis=0))
+        q0 = tilt_from_gravity(acc[start:stop].mean(axis=0), up_axis="z").as_quat(scalar_first=True)
         bias, bias_note = np.zeros(3), "not removed (disabled)"
         if self.config.remove_gyro_bias:
             if not found:

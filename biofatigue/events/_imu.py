@@ -242,7 +242,7 @@ class ImuEventDetector(BaseEventDetector):
             still_mask[a:b] = True
 
         # 4 (first, for the sign). trajectory of the sensor
-        _, position = zupt_trajectory(acc, orientation, rate, still_mask)
+        _, position = zupt_trajectory(acc, orientation, still_mask, sampling_rate_hz=rate, up_axis="z")
         own_heading = vertical_heading(gyr, orientation, rate)
 
         # 2. sagittal axis: principal axis of the moving-foot angular rate

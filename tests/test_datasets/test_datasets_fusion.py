@@ -7,8 +7,9 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from biofatigue.consts import GRAVITY_M_S2
+from biofatigue.core.rotations import tilt_from_gravity
 from biofatigue.datasets import (
-    FusionConfig, OrientationFusion, find_still_window, orientation_error, read_physilog, tilt_quaternion,
+    FusionConfig, OrientationFusion, find_still_window, orientation_error, read_physilog,
     write_physilog,
 )
 from biofatigue.errors import ValidationError
@@ -23,15 +24,21 @@ def _frame(sig):
     return pd.DataFrame(np.column_stack([sig.gyr_rad_s, sig.acc_m_s2]), columns=list(GYR_COLUMNS + ACC_COLUMNS))
 
 
-def test_tilt_quaternion_points_up_with_zero_heading():
+def test_tilt_from_gravity_points_up_with_zero_heading():
     rng = np.random.default_rng(3)
     for _ in range(20):
         a = rng.normal(size=3)
         a[2] = abs(a[2]) + 0.2
-        q = tilt_quaternion(a * 9.8)
-        r = Rotation.from_quat(q, scalar_first=True)
+        r = tilt_from_gravity(a * 9.8, up_axis="z")
         np.testing.assert_allclose(r.inv().apply([0, 0, 1]), a / np.linalg.norm(a), atol=1e-12)
         assert abs(r.as_euler("ZYX")[0]) < 1e-12  # heading 0
+        # the same reading in a y-up frame: y up, the sensor's x axis still heads along +x
+        ry = tilt_from_gravity(a * 9.8, up_axis="y")
+        np.testing.assert_allclose(ry.inv().apply([0, 1, 0]), a / np.linalg.norm(a), atol=1e-12)
+        x = ry.apply([1, 0, 0])
+        assert abs(x[2]) < 1e-12 and x[0] > 0
+    with pytest.raises(ValidationError, match="unknown up axis"):
+        tilt_from_gravity(np.array([0.0, 0.0, 9.8]), up_axis="x")
 
 
 # measured here (20 s): tilt RMSE madgwick 0.25, mahony 0.12, ekf 0.0002 deg; clean-gyro heading
