@@ -125,6 +125,15 @@ class CalibrationResult:
     window_clipped: bool = False
 
 
+def _rotate_finite(rotation, quaternions: np.ndarray) -> np.ndarray:
+    """``rotation * q`` (applied on the left) for every finite (..., 4) quaternion; NaN rows stay NaN."""
+    flat = quaternions.reshape(-1, 4)
+    finite = np.all(np.isfinite(flat), axis=1)
+    out = np.full_like(flat, np.nan)
+    out[finite] = to_quaternion(rotation * to_rotation(flat[finite]))
+    return out.reshape(quaternions.shape)
+
+
 def _as_model(model: Any) -> Any:
     osim = opensim()
     if model is None or isinstance(model, (str, Path)):
@@ -167,45 +176,59 @@ class ImuCalibration(Stage):
             ``orientations.labels``: used to find the static window and the walking direction.
         """
         cfg = self.config
-        osim = opensim()
         t = np.asarray(orientations.time_s, dtype=float)
         labels = list(orientations.labels)
         q_e = np.asarray(orientations.quaternions, dtype=float)
         check_sensor_signals(len(t), labels, gyro_rad_s=gyro_rad_s, acc_m_s2=acc_m_s2)
 
-        # 1. Earth frame -> y-up frame (sensor-to-OpenSim rotation), applied on the left.
-        s2o = euler_xyz_rotation(cfg.sensor_to_opensim_rad)
-        flat = q_e.reshape(-1, 4)
-        finite = np.all(np.isfinite(flat), axis=1)
-        q_up = np.full_like(flat, np.nan)
-        q_up[finite] = to_quaternion(s2o * to_rotation(flat[finite]))
-        q_up = q_up.reshape(q_e.shape)
+        q_up = _rotate_finite(euler_xyz_rotation(cfg.sensor_to_opensim_rad), q_e)
+        window, detected, requested, clipped = self._static_window(t, q_up, gyro_rad_s)
+        in_window = (t >= window[0]) & (t <= window[1])
+        method, heading, details = self._heading(t, labels, q_up, in_window, gyro_rad_s, acc_m_s2)
+        # the whole table pre-rotated: IK itself applies no heading correction
+        q_g = _rotate_finite(correction_for_heading(heading), q_up)
+        self.orientations_ = self._ground_table(orientations, t, labels, q_g, heading, method)
+        calibrated, offsets, skipped = self._place_sensors(model, labels, q_g, in_window, window[0])
 
-        # 2. Static window: given (checked) or detected from angular rates.
+        self.model_ = calibrated
+        self.window_s_ = window
+        self.heading_deg_ = float(np.degrees(heading))
+        self.result_ = CalibrationResult(
+            window_s=window, window_detected=detected, window_requested_s=requested,
+            window_clipped=clipped, heading_method=method,
+            heading_deg=self.heading_deg_, heading_details=details,
+            sensor_to_opensim_rad=tuple(cfg.sensor_to_opensim_rad), offsets=offsets,
+            not_calibrated=skipped)
+        return self
+
+    # -- the steps of run -----------------------------------------------------------------
+    def _static_window(self, t, q_up, gyro_rad_s):
+        """``(window, detected, requested, clipped)``: the given window (checked) or one detected
+        from the angular rates (the gyroscope's, else the orientations' own)."""
+        cfg = self.config
         if cfg.calibration_window_s is not None:
             window = check_window(t, cfg.calibration_window_s)
-            detected = False
             requested = (float(cfg.calibration_window_s[0]), float(cfg.calibration_window_s[1]))
             clipped = window != requested
             if clipped:
                 log.warning("calibration window %g:%g s clipped to the data: %.5f:%.5f s",
                             requested[0], requested[1], window[0], window[1])
+            return window, False, requested, clipped
+        if gyro_rad_s is not None:
+            rate = np.asarray(gyro_rad_s, dtype=float)
         else:
-            if gyro_rad_s is not None:
-                rate = np.asarray(gyro_rad_s, dtype=float)
-            else:
-                rate = np.stack([angular_velocity_from_quaternions(q_up[:, j], t)
-                                 for j in range(len(labels))], axis=1)
-            requested, clipped = None, False
-            window = detect_static_window(
-                t, rate, threshold_rad_s=cfg.static_threshold_rad_s,
-                min_duration_s=cfg.static_min_duration_s, max_duration_s=cfg.static_max_duration_s,
-                search_s=cfg.static_search_s, smoothing_s=cfg.static_smoothing_s,
-                margin_s=cfg.static_margin_s)
-            detected = True
-        in_window = (t >= window[0]) & (t <= window[1])
+            rate = np.stack([angular_velocity_from_quaternions(q_up[:, j], t)
+                             for j in range(q_up.shape[1])], axis=1)
+        window = detect_static_window(
+            t, rate, threshold_rad_s=cfg.static_threshold_rad_s,
+            min_duration_s=cfg.static_min_duration_s, max_duration_s=cfg.static_max_duration_s,
+            search_s=cfg.static_search_s, smoothing_s=cfg.static_smoothing_s,
+            margin_s=cfg.static_margin_s)
+        return window, True, None, False
 
-        # 3. Heading.
+    def _heading(self, t, labels, q_up, in_window, gyro_rad_s, acc_m_s2):
+        """``(method, heading_rad, details)`` of the configured heading method (``auto`` resolved)."""
+        cfg = self.config
         method = cfg.heading_method
         automatic = method == "auto"
         feet = [lab for lab in cfg.foot_labels if lab in labels]
@@ -217,52 +240,62 @@ class ImuCalibration(Stage):
             else:
                 method = "none"
                 log.warning("no foot accelerations and no base IMU: no heading correction")
-        details: dict[str, Any] = {}
         if method == "walking":
-            if acc_m_s2 is None or not feet:
-                raise ValidationError("walking-direction heading needs foot-sensor accelerations",
-                                      column="heading_method", expected=f"acc for {cfg.foot_labels}",
-                                      actual="missing")
-            idx = [labels.index(lab) for lab in feet]
-            gyr = (np.asarray(gyro_rad_s)[:, idx] if gyro_rad_s is not None else np.stack(
-                [angular_velocity_from_quaternions(q_up[:, j], t) for j in idx], axis=1))
-            start = int(np.flatnonzero(in_window)[-1])
-            try:
-                heading, details = walking_heading(
-                    t, q_up[:, idx], np.asarray(acc_m_s2)[:, idx], gyr, start,
-                    duration_s=cfg.heading_duration_s, gyro_threshold_rad_s=cfg.zupt_gyro_rad_s,
-                    acc_tolerance_m_s2=cfg.zupt_acc_tolerance_m_s2, smoothing_s=cfg.zupt_smoothing_s,
-                    max_turn_deg=cfg.heading_max_turn_deg, min_stride_m=cfg.heading_min_stride_m)
-                details["feet"] = feet
-            except ValidationError as exc:
-                if not automatic:
-                    raise
-                # e.g. a sit-to-stand segment: no walk to take "forward" from
-                log.warning("no heading correction: %s", exc.reason)
-                method, heading, details = "none", 0.0, {"fallback": exc.reason}
-        elif method == "base_axis":
+            return self._walking_heading(t, labels, feet, q_up, in_window, gyro_rad_s, acc_m_s2,
+                                         automatic)
+        if method == "base_axis":
             if not cfg.base_imu or cfg.base_imu not in labels:
                 raise ValidationError("base IMU not in the orientation table", column="base_imu",
                                       expected=f"one of {labels}", actual=cfg.base_imu)
             jb = labels.index(cfg.base_imu)
             heading = heading_from_base_axis(mean_quaternion(q_up[in_window, jb]), cfg.base_heading_axis)
-            details = {"base_imu": cfg.base_imu, "base_heading_axis": cfg.base_heading_axis}
-        else:
-            heading = 0.0
-        corr = correction_for_heading(heading)
+            return method, heading, {"base_imu": cfg.base_imu, "base_heading_axis": cfg.base_heading_axis}
+        return method, 0.0, {}
 
-        # 4. Pre-rotate the whole table (IK itself applies no heading correction: pitfall 2).
-        q_g = np.full_like(flat, np.nan)
-        q_g[finite] = to_quaternion(corr * to_rotation(q_up.reshape(-1, 4)[finite]))
-        q_g = q_g.reshape(q_e.shape)
+    def _walking_heading(self, t, labels, feet, q_up, in_window, gyro_rad_s, acc_m_s2, automatic):
+        """The walking direction's heading; under ``auto`` a trial without a walk falls back to none."""
+        cfg = self.config
+        if acc_m_s2 is None or not feet:
+            raise ValidationError("walking-direction heading needs foot-sensor accelerations",
+                                  column="heading_method", expected=f"acc for {cfg.foot_labels}",
+                                  actual="missing")
+        idx = [labels.index(lab) for lab in feet]
+        gyr = (np.asarray(gyro_rad_s)[:, idx] if gyro_rad_s is not None else np.stack(
+            [angular_velocity_from_quaternions(q_up[:, j], t) for j in idx], axis=1))
+        start = int(np.flatnonzero(in_window)[-1])
+        try:
+            heading, details = walking_heading(
+                t, q_up[:, idx], np.asarray(acc_m_s2)[:, idx], gyr, start,
+                duration_s=cfg.heading_duration_s, gyro_threshold_rad_s=cfg.zupt_gyro_rad_s,
+                acc_tolerance_m_s2=cfg.zupt_acc_tolerance_m_s2, smoothing_s=cfg.zupt_smoothing_s,
+                max_turn_deg=cfg.heading_max_turn_deg, min_stride_m=cfg.heading_min_stride_m)
+            details["feet"] = feet
+        except ValidationError as exc:
+            if not automatic:
+                raise
+            # e.g. a sit-to-stand segment: no walk to take "forward" from
+            log.warning("no heading correction: %s", exc.reason)
+            return "none", 0.0, {"fallback": exc.reason}
+        return "walking", heading, details
+
+    def _ground_table(self, orientations, t, labels, q_g, heading, method) -> OrientationTable:
+        """The orientation table in OpenSim ground, its header saying the rotations applied."""
+        cfg = self.config
         # the writer adds DataType/version itself; keep the rest (e.g. DataRate)
         meta = {k: v for k, v in (getattr(orientations, "metadata", {}) or {}).items()
                 if k not in _WRITER_KEYS}
         header = "biofatigue calibration: sensor_to_opensim {} rad, heading correction {:.3f} deg ({})".format(
             ",".join(f"{x:.6f}" for x in cfg.sensor_to_opensim_rad), -np.degrees(heading), method)
-        self.orientations_ = OrientationTable(t, labels, q_g, meta, header)
+        return OrientationTable(t, labels, q_g, meta, header)
 
-        # 5. IMUPlacer on the window's mean orientation (not one frame: pitfall 4).
+    @staticmethod
+    def _place_sensors(model, labels, q_g, in_window, window_start_s):
+        """OpenSim's IMUPlacer on the window's mean orientation of each sensor (not one frame).
+
+        Returns the calibrated model, each calibrated sensor's frame in its body, and the labels
+        not calibrated (no ``<body>_imu`` body in the model, or no frame placed).
+        """
+        osim = opensim()
         base = _as_model(model)
         bodies = base.getBodySet()
         usable = [lab for lab in labels if lab.endswith("_imu") and bodies.contains(lab[:-4])]
@@ -273,7 +306,7 @@ class ImuCalibration(Stage):
         means = np.stack([mean_quaternion(q_g[in_window, labels.index(lab)]) for lab in usable])
         with tempfile.TemporaryDirectory(prefix="biofatigue-cal-") as tmp:
             path = Path(tmp) / "calibration_pose.sto"
-            _write_pose(path, window[0], usable, means)
+            _write_pose(path, window_start_s, usable, means)
             placer = osim.IMUPlacer()
             placer.setModel(base)
             placer.set_orientation_file_for_calibration(str(path))
@@ -295,16 +328,7 @@ class ImuCalibration(Stage):
             offsets[lab] = {"body": body, "quaternion_wxyz": q.tolist(),
                             "euler_xyz_deg": np.degrees(to_rotation(q)[0].as_euler("XYZ")).tolist(),
                             "position_m": p.tolist()}
-        self.model_ = calibrated
-        self.window_s_ = window
-        self.heading_deg_ = float(np.degrees(heading))
-        self.result_ = CalibrationResult(
-            window_s=window, window_detected=detected, window_requested_s=requested,
-            window_clipped=clipped, heading_method=method,
-            heading_deg=self.heading_deg_, heading_details=details,
-            sensor_to_opensim_rad=tuple(cfg.sensor_to_opensim_rad), offsets=offsets,
-            not_calibrated=skipped)
-        return self
+        return calibrated, offsets, skipped
 
     # ------------------------------------------------------------------------------------
     def write(self, folder: str | Path) -> dict[str, Path]:

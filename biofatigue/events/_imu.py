@@ -195,100 +195,25 @@ class ImuEventDetector(BaseEventDetector):
         cfg = self.config
         if foot not in FEET:
             raise ValidationError("unknown foot", path=path, expected=FEET, actual=foot)
-        need = (TIME_COLUMN,) + GYR_COLUMNS + ACC_COLUMNS
-        missing = [c for c in need if c not in data.columns]
-        if missing:
-            raise ValidationError("foot sensor data lacks columns", path=path, column=missing[0],
-                                  expected=list(need), actual=list(data.columns))
-        time_s = np.array(data[TIME_COLUMN].to_numpy(dtype=float))
-        gyr = np.array(data[list(GYR_COLUMNS)].to_numpy(dtype=float))
-        acc = np.array(data[list(ACC_COLUMNS)].to_numpy(dtype=float))
+        time_s, gyr, acc = self._signals(data, path)
         rate = cfg.sampling_rate_hz or _sampling_rate(time_s, path)
         duration = len(time_s) / rate
         if duration < cfg.min_recording_s:
             raise ValidationError("recording too short for gait events", path=path,
                                   expected=f">= {cfg.min_recording_s} s", actual=f"{duration:.2f} s")
-        if not (np.all(np.isfinite(gyr)) and np.all(np.isfinite(acc))):
-            row = int(np.flatnonzero(~np.isfinite(np.c_[gyr, acc]).all(axis=1))[0])
-            raise ValidationError("non-finite gyroscope/accelerometer sample", path=path,
-                                  line=row + 1, expected="finite values", actual="NaN/inf")
-        quat = None
-        if cfg.use_quaternions and all(c in data.columns for c in QUAT_COLUMNS):
-            q = np.array(data[list(QUAT_COLUMNS)].to_numpy(dtype=float))
-            if np.all(np.isfinite(q)) and np.all(np.linalg.norm(q, axis=1) > 0.5):
-                quat = q
+        quat = self._device_quaternions(data, gyr, acc, path)
         n = len(time_s)
         self._rate = rate
 
-        # 1. stance (zero-velocity) phases from the gyroscope magnitude; then again from the
-        # rate without its world-vertical part (a foot pivoting on the ground in a turn is in
-        # stance), once a first orientation estimate exists
-        smooth = max(1, int(round(cfg.stance_smoothing_s * rate)))
-        mag = sig.moving_average(np.linalg.norm(gyr, axis=1), smooth)
-        st_a, st_b = self._stance(mag, n, path)
-        for _ in range(2):
-            zv_a, zv_b = self._zero_velocity_windows(mag, st_a, st_b)
-            orientation = foot_orientation(gyr, acc, rate, zv_a, zv_b, quat)
-            if _ == 1:
-                break
-            w_world = orientation.apply(gyr)
-            mag = sig.moving_average(np.linalg.norm(w_world[:, :2], axis=1), smooth)
-            st_a, st_b = self._stance(mag, n, path)
-        stance = np.zeros(n, dtype=bool)
-        for a, b in zip(st_a, st_b):
-            stance[a:b] = True
-        still_mask = np.zeros(n, dtype=bool)
-        for a, b in zip(zv_a, zv_b):
-            still_mask[a:b] = True
-
-        # 4 (first, for the sign). trajectory of the sensor
+        st_a, st_b, zv_a, zv_b, orientation = self._stance_and_orientation(gyr, acc, quat, n, path)
+        stance = _interval_mask(st_a, st_b, n)
+        still_mask = _interval_mask(zv_a, zv_b, n)
+        # the trajectory first: it signs the sagittal axis
         _, position = zupt_trajectory(acc, orientation, still_mask, sampling_rate_hz=rate, up_axis="z")
         own_heading = vertical_heading(gyr, orientation, rate)
-
-        # 2. sagittal axis: principal axis of the moving-foot angular rate
-        moving = gyr[~stance]
-        _, _, vt = np.linalg.svd(moving, full_matrices=False)
-        axis = vt[0]
-        axis, sign_source = self._orient_axis(axis, orientation, position, zv_a, zv_b, gyr, rate)
+        axis, sign_source = self._sagittal_axis(gyr, stance, orientation, position, zv_a, zv_b, rate)
         rate_ml = sig.lowpass_if_possible(gyr @ axis, rate, cfg.lowpass_hz)
-        slope = np.gradient(rate_ml)
-
-        # 3. events per swing (between consecutive stance phases)
-        ic_list, fo_list = [], []
-        for k in range(len(st_a) - 1):
-            s0, s1 = st_b[k], st_a[k + 1]        # swing = [s0, s1)
-            dur = (s1 - s0) / rate
-            if not (cfg.min_swing_s <= dur <= cfg.max_swing_s):
-                continue
-            peak = int(np.argmax(rate_ml[s0:s1])) + s0
-            if rate_ml[peak] < cfg.min_swing_peak_rad_s:
-                continue
-            # FO: from the push-off peak, between the previous stance's middle and mid-swing
-            lo = (st_a[k] + st_b[k]) // 2
-            fo = sig.refined_extremum(rate_ml, lo, peak + 1, "min")
-            if fo is not None and cfg.fo_method != "minimum":
-                neg_peak = sig.to_sample(fo, n)
-                if cfg.fo_method == "end_of_pushoff":
-                    fo = sig.falling_zero_crossing(-rate_ml, neg_peak, peak + 1)
-                else:
-                    fo = sig.refined_extremum(slope, lo, neg_peak + 1, "min")
-            # IC: after the mid-swing peak, before the next stance's middle
-            hi = (st_a[k + 1] + st_b[k + 1]) // 2 + 1
-            if cfg.ic_method == "zero_crossing":
-                ic = sig.falling_zero_crossing(rate_ml, peak, hi)
-            elif cfg.ic_method == "first_minimum":
-                ic = sig.first_negative_peak(rate_ml, peak, hi,
-                                             cfg.ic_prominence_frac * rate_ml[peak])
-            else:
-                ic = sig.refined_extremum(rate_ml, peak, hi, "min")
-            if fo is None or ic is None:
-                continue
-            fo_list.append(float(np.clip(fo, 0, n - 1)))
-            ic_list.append(float(np.clip(ic, 0, n - 1)))
-        if len(ic_list) < 2:
-            raise ValidationError("no strides found: fewer than two initial contacts", path=path,
-                                  expected=">= 2 ICs", actual=len(ic_list))
-        ic_pos, fo_pos = np.array(ic_list), np.array(fo_list)
+        ic_pos, fo_pos = self._swing_events(rate_ml, st_a, st_b, n, path)
         ic_s = np.array([sig.to_sample(x, n) for x in ic_pos], dtype=int)
         fo_s = np.array([sig.to_sample(x, n) for x in fo_pos], dtype=int)
         # event times between samples (the stride table's times; samples are the rounded ones)
@@ -324,6 +249,102 @@ class ImuEventDetector(BaseEventDetector):
                                   expected=">= 1 stride", actual=0)
         self.strides_ = strides
         return self
+
+    # -- the steps of run -----------------------------------------------------------------
+    @staticmethod
+    def _signals(data, path):
+        """``(time_s, gyr, acc)`` columns of the foot sensor (they must exist)."""
+        need = (TIME_COLUMN,) + GYR_COLUMNS + ACC_COLUMNS
+        missing = [c for c in need if c not in data.columns]
+        if missing:
+            raise ValidationError("foot sensor data lacks columns", path=path, column=missing[0],
+                                  expected=list(need), actual=list(data.columns))
+        time_s = np.array(data[TIME_COLUMN].to_numpy(dtype=float))
+        gyr = np.array(data[list(GYR_COLUMNS)].to_numpy(dtype=float))
+        acc = np.array(data[list(ACC_COLUMNS)].to_numpy(dtype=float))
+        return time_s, gyr, acc
+
+    def _device_quaternions(self, data, gyr, acc, path):
+        """The device's (T, 4) orientation where used and valid, else None; refuses non-finite
+        gyroscope or accelerometer samples."""
+        if not (np.all(np.isfinite(gyr)) and np.all(np.isfinite(acc))):
+            row = int(np.flatnonzero(~np.isfinite(np.c_[gyr, acc]).all(axis=1))[0])
+            raise ValidationError("non-finite gyroscope/accelerometer sample", path=path,
+                                  line=row + 1, expected="finite values", actual="NaN/inf")
+        quat = None
+        if self.config.use_quaternions and all(c in data.columns for c in QUAT_COLUMNS):
+            q = np.array(data[list(QUAT_COLUMNS)].to_numpy(dtype=float))
+            if np.all(np.isfinite(q)) and np.all(np.linalg.norm(q, axis=1) > 0.5):
+                quat = q
+        return quat
+
+    def _stance_and_orientation(self, gyr, acc, quat, n, path):
+        """Stance intervals, zero-velocity windows and the foot orientation.
+
+        Stance comes from the gyroscope magnitude, then again from the rate without its
+        world-vertical part once a first orientation exists (a foot pivoting on the ground in
+        a turn is in stance); the orientation is re-estimated on the final windows.
+        """
+        rate = self._rate
+        smooth = max(1, int(round(self.config.stance_smoothing_s * rate)))
+        mag = sig.moving_average(np.linalg.norm(gyr, axis=1), smooth)
+        st_a, st_b = self._stance(mag, n, path)
+        for _ in range(2):
+            zv_a, zv_b = self._zero_velocity_windows(mag, st_a, st_b)
+            orientation = foot_orientation(gyr, acc, rate, zv_a, zv_b, quat)
+            if _ == 1:
+                break
+            w_world = orientation.apply(gyr)
+            mag = sig.moving_average(np.linalg.norm(w_world[:, :2], axis=1), smooth)
+            st_a, st_b = self._stance(mag, n, path)
+        return st_a, st_b, zv_a, zv_b, orientation
+
+    def _sagittal_axis(self, gyr, stance, orientation, position, zv_a, zv_b, rate):
+        """Principal axis of the moving foot's angular rate, signed toes-up positive."""
+        moving = gyr[~stance]
+        _, _, vt = np.linalg.svd(moving, full_matrices=False)
+        return self._orient_axis(vt[0], orientation, position, zv_a, zv_b, gyr, rate)
+
+    def _swing_events(self, rate_ml, st_a, st_b, n, path):
+        """Sub-sample positions of the ICs and FOs, one pair per swing between two stances."""
+        cfg = self.config
+        rate = self._rate
+        slope = np.gradient(rate_ml)
+        ic_list, fo_list = [], []
+        for k in range(len(st_a) - 1):
+            s0, s1 = st_b[k], st_a[k + 1]        # swing = [s0, s1)
+            dur = (s1 - s0) / rate
+            if not (cfg.min_swing_s <= dur <= cfg.max_swing_s):
+                continue
+            peak = int(np.argmax(rate_ml[s0:s1])) + s0
+            if rate_ml[peak] < cfg.min_swing_peak_rad_s:
+                continue
+            # FO: from the push-off peak, between the previous stance's middle and mid-swing
+            lo = (st_a[k] + st_b[k]) // 2
+            fo = sig.refined_extremum(rate_ml, lo, peak + 1, "min")
+            if fo is not None and cfg.fo_method != "minimum":
+                neg_peak = sig.to_sample(fo, n)
+                if cfg.fo_method == "end_of_pushoff":
+                    fo = sig.falling_zero_crossing(-rate_ml, neg_peak, peak + 1)
+                else:
+                    fo = sig.refined_extremum(slope, lo, neg_peak + 1, "min")
+            # IC: after the mid-swing peak, before the next stance's middle
+            hi = (st_a[k + 1] + st_b[k + 1]) // 2 + 1
+            if cfg.ic_method == "zero_crossing":
+                ic = sig.falling_zero_crossing(rate_ml, peak, hi)
+            elif cfg.ic_method == "first_minimum":
+                ic = sig.first_negative_peak(rate_ml, peak, hi,
+                                             cfg.ic_prominence_frac * rate_ml[peak])
+            else:
+                ic = sig.refined_extremum(rate_ml, peak, hi, "min")
+            if fo is None or ic is None:
+                continue
+            fo_list.append(float(np.clip(fo, 0, n - 1)))
+            ic_list.append(float(np.clip(ic, 0, n - 1)))
+        if len(ic_list) < 2:
+            raise ValidationError("no strides found: fewer than two initial contacts", path=path,
+                                  expected=">= 2 ICs", actual=len(ic_list))
+        return np.array(ic_list), np.array(fo_list)
 
     def _stance(self, mag, n, path):
         """Stance intervals: ``mag`` below the threshold, short excursions merged."""
@@ -384,6 +405,14 @@ class ImuEventDetector(BaseEventDetector):
                 low += -float(seg.min())
                 high += float(seg.max())
         return (axis if low >= high else -axis), "pitch_asymmetry"
+
+
+def _interval_mask(starts: np.ndarray, stops: np.ndarray, n: int) -> np.ndarray:
+    """(n,) booleans, True inside the half-open ``[start, stop)`` intervals."""
+    mask = np.zeros(n, dtype=bool)
+    for a, b in zip(starts, stops):
+        mask[a:b] = True
+    return mask
 
 
 def detect_strides(feet: dict[str, pd.DataFrame], config: ImuEventConfig | None = None, *,
