@@ -184,6 +184,18 @@ def _quaternion_table(time_s: np.ndarray, labels: list[str], quats: np.ndarray):
     return table
 
 
+def _orientation_reference(t, quats, labels, used, thigh_cols):
+    """``(all_q, ref_q, bad)``: the used sensors' orientations (virtual thighs last), the same
+    with non-finite frames set to identity, and those frames (reported and skipped)."""
+    all_q = np.concatenate([quats[:, [labels.index(lab) for lab in used]]]
+                           + [thigh_cols[s][:, None] for s in thigh_cols], axis=1) \
+        if thigh_cols else quats[:, [labels.index(lab) for lab in used]]
+    bad = ~np.all(np.isfinite(all_q.reshape(len(t), -1)), axis=1)
+    ref_q = all_q.copy()
+    ref_q[bad] = np.array([1.0, 0.0, 0.0, 0.0])
+    return all_q, ref_q, bad
+
+
 class InverseKinematics(Stage):
     """Joint angles from calibrated (pre-rotated) sensor orientations.
 
@@ -221,15 +233,67 @@ class InverseKinematics(Stage):
         static_window_s
             The calibration window: the knee is held at its default there.
         """
-        osim = opensim()
         cfg = self.config
+        model = self._prepared_model(model)
+        labels = list(orientations.labels)
+        t, quats, gyro, acc = self._selected_frames(orientations, gyro_rad_s, acc_m_s2)
+        frames, used, excluded, no_frame = self._sensors(model, labels)
+        thigh_cols, quats, frames = self._virtual_thighs(model, frames, t, labels, quats, gyro, acc,
+                                                         used, static_window_s)
+        model_labels = used + [f"femur_{s}_imu" for s in thigh_cols]
+        locked, unlocked, model_locked, kept = self._lock_unobserved(model, frames, model_labels)
+        all_q, ref_q, bad = _orientation_reference(t, quats, labels, used, thigh_cols)
+        weights = {lab: float(cfg.sensor_weights.get(lab, cfg.default_weight)) for lab in used}
+        for s in thigh_cols:
+            weights[f"femur_{s}_imu"] = float(cfg.sensor_weights.get(f"femur_{s}_imu", cfg.thighless_weight))
+        values, max_err, failures, names, engine, fallback, elapsed = self._solve(
+            model, frames, model_labels, weights, t, all_q, ref_q, bad)
+        self.model_ = model
+        self.coordinates_ = pd.DataFrame(values, index=pd.Index(t, name="time"), columns=names)
+        self.max_orientation_error_deg_ = pd.Series(max_err, index=self.coordinates_.index)
+        self.failures_ = pd.DataFrame(failures, columns=["frame", "time_s", "kind", "reason"])
+        self.locked_coordinates_ = locked
+        self.unlocked_coordinates_ = unlocked
+        self.model_locked_coordinates_ = model_locked
+        self.labels_used_ = model_labels
+        self.weights_ = weights
+        self.frames_per_s_ = len(t) / elapsed if elapsed > 0 else float("inf")
+        self.engine_ = engine
+        n_failed = int((self.failures_["kind"] == "failed").sum()) if len(failures) else 0
+        if failures:
+            log.warning("IK: %d frame(s) failed, %d with large orientation errors (see failures_)",
+                        n_failed, len(failures) - n_failed)
+        self.report_ = {
+            "engine": engine, "engine_requested": cfg.engine, "engine_fallback": fallback,
+            "frames": len(t), "time_range_s": [float(t[0]), float(t[-1])],
+            "frames_per_s": self.frames_per_s_, "sensors": model_labels, "weights": weights,
+            "locked": locked, "unlocked": unlocked, "model_locked": model_locked,
+            "model_locked_kept": kept, "unused_labels": no_frame + excluded,
+            "thighless": {s: {k: v for k, v in d.items() if k != "knee_rad"} for s, d in self.thighless_.items()},
+            "failed_frames": n_failed, "large_error_frames": len(failures) - n_failed,
+            # vectorised engine: frames whose solve stopped at the iteration limit (values kept)
+            "unconverged_frames": len(self.unconverged_frames_),
+            "unconverged_first_frames": self.unconverged_frames_[:100],
+            "failures": failures, "config": asdict(cfg),
+        }
+        return self
+
+    # -- the steps of run -----------------------------------------------------------------
+    def _prepared_model(self, model):
+        """A copy of the model (or the model read from a path), prepared for overground walking."""
+        osim = opensim()
         if isinstance(model, (str, Path)):
             model = load_model(model, imu_frames=False)  # ValidationError for unreadable files
         else:
             model = osim.Model(model)  # a copy: the caller's model is not changed
         model.finalizeConnections()
-        if cfg.overground:
+        if self.config.overground:
             prepare_for_overground(model)
+        return model
+
+    def _selected_frames(self, orientations, gyro_rad_s, acc_m_s2):
+        """``(t, quats, gyro, acc)`` inside the configured time range (all frames without one)."""
+        cfg = self.config
         t_all = np.asarray(orientations.time_s, dtype=float)
         labels = list(orientations.labels)
         q_all = np.asarray(orientations.quaternions, dtype=float)
@@ -249,7 +313,11 @@ class InverseKinematics(Stage):
         acc = None if acc_m_s2 is None else np.asarray(acc_m_s2, float)[sel]
         if len(t) < 2:
             raise ValidationError("too few frames to solve", expected=">= 2", actual=len(t))
+        return t, quats, gyro, acc
 
+    def _sensors(self, model, labels):
+        """``(frames, used, excluded, no_frame)``: the model's sensor frames and which labels IK uses."""
+        cfg = self.config
         frames = offset_frames(model)
         missing = [lab for lab in cfg.required_labels if lab not in labels]
         if missing:
@@ -266,8 +334,16 @@ class InverseKinematics(Stage):
         excluded = [lab for lab in labels if lab in cfg.exclude_labels]
         if no_frame:
             log.warning("sensors without a model frame are not used: %s", ", ".join(no_frame))
+        return frames, used, excluded, no_frame
 
-        # ---- thigh-less knee fit -> virtual thigh orientations
+    def _virtual_thighs(self, model, frames, t, labels, quats, gyro, acc, used, static_window_s):
+        """Thigh-less knee fit: virtual thigh orientations and their ``femur_*_imu`` frames.
+
+        Returns ``(thigh_cols, quats, frames)``: side -> (T, 4) thigh orientation, the
+        orientations, and the model's sensor frames (with the virtual ones added).
+        """
+        osim = opensim()
+        cfg = self.config
         have_thigh = any(lab in used for lab in THIGH_LABELS)
         mode = cfg.thighless
         thigh_cols: dict[str, np.ndarray] = {}
@@ -296,9 +372,15 @@ class InverseKinematics(Stage):
         if thigh_cols:
             model.finalizeConnections()
             frames = offset_frames(model)
+        return thigh_cols, quats, frames
 
-        # ---- lock what no sensor observes
-        model_labels = used + [f"femur_{s}_imu" for s in thigh_cols]
+    def _lock_unobserved(self, model, frames, model_labels):
+        """Lock what no sensor observes (and translations, as configured); free what is asked.
+
+        Returns ``(locked, unlocked, model_locked, kept)`` coordinate names.
+        """
+        osim = opensim()
+        cfg = self.config
         observed = set()
         for lab in model_labels:
             observed.update(_path_coordinates(model, frames[lab].findBaseFrame().getName()))
@@ -330,18 +412,14 @@ class InverseKinematics(Stage):
         kept = [n for n in model_locked if n not in unlocked]
         if unlocked:
             log.info("IK frees coordinates the model locks: %s", ", ".join(unlocked))
+        return locked, unlocked, model_locked, kept
 
-        # ---- orientation reference (non-finite frames are reported and skipped)
-        all_q = np.concatenate([quats[:, [labels.index(lab) for lab in used]]]
-                               + [thigh_cols[s][:, None] for s in thigh_cols], axis=1) \
-            if thigh_cols else quats[:, [labels.index(lab) for lab in used]]
-        bad = ~np.all(np.isfinite(all_q.reshape(len(t), -1)), axis=1)
-        ref_q = all_q.copy()
-        ref_q[bad] = np.array([1.0, 0.0, 0.0, 0.0])
-        weights = {lab: float(cfg.sensor_weights.get(lab, cfg.default_weight)) for lab in used}
-        for s in thigh_cols:
-            weights[f"femur_{s}_imu"] = float(cfg.sensor_weights.get(f"femur_{s}_imu", cfg.thighless_weight))
-        engine, fallback = cfg.engine, None
+    def _solve(self, model, frames, model_labels, weights, t, all_q, ref_q, bad):
+        """The configured engine's solution; the vectorised engine falls back to OpenSim's.
+
+        Returns ``(values, max_err, failures, names, engine, fallback, elapsed_s)``.
+        """
+        engine, fallback = self.config.engine, None
         self.unconverged_frames_: list[int] = []
         start = _time.perf_counter()
         if engine == "vectorised":
@@ -358,35 +436,7 @@ class InverseKinematics(Stage):
             values, max_err, failures, names = self._solve_opensim(
                 model, model_labels, weights, t, all_q, ref_q, bad)
         elapsed = _time.perf_counter() - start
-        self.model_ = model
-        self.coordinates_ = pd.DataFrame(values, index=pd.Index(t, name="time"), columns=names)
-        self.max_orientation_error_deg_ = pd.Series(max_err, index=self.coordinates_.index)
-        self.failures_ = pd.DataFrame(failures, columns=["frame", "time_s", "kind", "reason"])
-        self.locked_coordinates_ = locked
-        self.unlocked_coordinates_ = unlocked
-        self.model_locked_coordinates_ = model_locked
-        self.labels_used_ = model_labels
-        self.weights_ = weights
-        self.frames_per_s_ = len(t) / elapsed if elapsed > 0 else float("inf")
-        self.engine_ = engine
-        n_failed = int((self.failures_["kind"] == "failed").sum()) if len(failures) else 0
-        if failures:
-            log.warning("IK: %d frame(s) failed, %d with large orientation errors (see failures_)",
-                        n_failed, len(failures) - n_failed)
-        self.report_ = {
-            "engine": engine, "engine_requested": cfg.engine, "engine_fallback": fallback,
-            "frames": len(t), "time_range_s": [float(t[0]), float(t[-1])],
-            "frames_per_s": self.frames_per_s_, "sensors": model_labels, "weights": weights,
-            "locked": locked, "unlocked": unlocked, "model_locked": model_locked,
-            "model_locked_kept": kept, "unused_labels": no_frame + excluded,
-            "thighless": {s: {k: v for k, v in d.items() if k != "knee_rad"} for s, d in self.thighless_.items()},
-            "failed_frames": n_failed, "large_error_frames": len(failures) - n_failed,
-            # vectorised engine: frames whose solve stopped at the iteration limit (values kept)
-            "unconverged_frames": len(self.unconverged_frames_),
-            "unconverged_first_frames": self.unconverged_frames_[:100],
-            "failures": failures, "config": asdict(cfg),
-        }
-        return self
+        return values, max_err, failures, names, engine, fallback, elapsed
 
     # ------------------------------------------------------------------------------------
     def _solve_opensim(self, model, model_labels, weights, t, all_q, ref_q, bad):
