@@ -120,22 +120,57 @@ def evaluate_transfer(run_dir: str | Path, truth_root: str | Path | None = None,
     """
     run_dir = Path(run_dir)
     truth = Path(truth_root) if truth_root is not None else truth_root_of(run_dir)
+    cvae = _trained_cvae(run_dir)
+    stances, pairs, split, chosen = _held_out_stances(cvae, run_dir, visit, max_stances_per_subject, seed)
+    target_mean, groups = _true_target_means(truth, run_dir, cvae, chosen, visit, keep_targets)
+    cases = _decoded_cases(cvae, stances, pairs, split, chosen, target_mean)
+    if not len(cases["pred"]):
+        raise ValidationError("no held-out control stances to decode", path=run_dir, column="visit",
+                              expected=f"held-out control stances of visit '{visit}'", actual=0)
+    scores = _scores(cases, cvae.subjects)
+    rules = ("rule", "rule_effect")
+    result = {
+        **{k: scores[k] for k in rules},
+        "visit": visit, "truth_root": str(truth), "subjects": cvae.subjects,
+        **{k: v for k, v in scores.items() if k not in rules},
+        "n_target_stances": {k: int(len(v)) for k, v in groups.items()},
+        "goal": {"accuracy": ">= 0.8"},
+    }
+    out = Path(out_dir) if out_dir is not None else run_dir / "models" / "evaluation"
+    out.mkdir(parents=True, exist_ok=True)
+    write_json_atomic(out / RESULT_FILE, result)
+    _figure(out / FIGURE_FILE, np.asarray(result["confusion_true_target_by_chosen_label"]),
+            cvae.subjects, result)
+    write_run_record(out, {"command": "models transfer", "run_dir": str(run_dir),
+                           "truth_root": str(truth), "visit": visit,
+                           "max_stances_per_subject": max_stances_per_subject,
+                           "keep_targets": str(keep_targets) if keep_targets else None},
+                     seed=seed, name=RESULT_FILE.replace(".json", ".run.json"))
+    return result
+
+
+def _trained_cvae(run_dir: Path):
+    """``RUN_DIR/models/cvae``, refused when trained on fewer than two subjects."""
     cvae = load_model(run_dir / "models" / "cvae", "cvae")
     if len(cvae.subjects) < 2:
         raise ValidationError("a fatigue transfer needs at least two subjects (A's walk with B's "
                               "fatigue profile)", path=run_dir / "models" / "cvae" / "config.json",
                               column="subjects", expected=">= 2 subjects the CVAE was trained on",
                               actual=f"{len(cvae.subjects)}: {', '.join(cvae.subjects)}")
+    return cvae
+
+
+def _held_out_stances(cvae, run_dir: Path, visit: str, max_stances_per_subject: int, seed: int):
+    """The run's stances, the CVAE's pairs and split, and each subject's chosen held-out control
+    stances of ``visit`` (a seeded choice of at most ``max_stances_per_subject``)."""
     data_cfg = cvae.data_config
-    train_seed = int(cvae.config["seed"])
     stances = load_run(run_dir, data_cfg, accelerations=False)
-    pairs, split = cvae_split(stances, data_cfg, train_seed)
+    pairs, split = cvae_split(stances, data_cfg, int(cvae.config["seed"]))
     subjects = cvae.subjects
     if list(pairs.subjects) != subjects:
         raise ValidationError("the run's subjects differ from the CVAE's labels", path=run_dir,
                               expected=subjects, actual=list(pairs.subjects))
     held = split.test if split.test.any() else split.val
-    norm = cvae.normalization["torques"]
     rng = np.random.default_rng(seed)
     chosen: dict[str, np.ndarray] = {}
     idx = stances.index
@@ -143,9 +178,16 @@ def evaluate_transfer(run_dir: str | Path, truth_root: str | Path | None = None,
         nf = np.unique(pairs.nf[held & (pairs.label == subjects.index(a))])
         nf = nf[(idx["visit"].to_numpy()[nf] == visit)]
         chosen[a] = np.sort(rng.permutation(nf)[:max_stances_per_subject])
-    feet = (data_cfg.foot,) if data_cfg.foot != "both" else ("left", "right")
+    return stances, pairs, split, chosen
 
-    # true targets, through the same data assembly as the run's stances
+
+def _true_target_means(truth: Path, run_dir: Path, cvae, chosen: dict[str, np.ndarray], visit: str,
+                       keep_targets: str | Path | None):
+    """Mean true stance (N m) of every walk A -> B and A's control, through the same data
+    assembly as the run's stances; also the target stances' rows per walk."""
+    data_cfg = cvae.data_config
+    subjects = cvae.subjects
+    feet = (data_cfg.foot,) if data_cfg.foot != "both" else ("left", "right")
     if keep_targets is not None and Path(keep_targets).is_dir() and any(Path(keep_targets).iterdir()):
         raise ValidationError("--keep-targets folder is not empty", path=keep_targets,
                               expected="a new or empty folder", actual="existing files")
@@ -166,12 +208,20 @@ def evaluate_transfer(run_dir: str | Path, truth_root: str | Path | None = None,
                               expected="straight strides that are not flagged", actual=", ".join(empty))
     target_mean = {key: targets.t[np.asarray(rows)].astype(np.float64).mean(axis=0)
                    for key, rows in groups.items()}  # N m
+    return target_mean, groups
 
+
+def _decoded_cases(cvae, stances, pairs, split, chosen: dict[str, np.ndarray],
+                   target_mean: dict[str, np.ndarray]) -> dict[str, Any]:
+    """Per held-out stance of A and label B: the label whose decoding is closest to the target
+    (``pred``), to the fatigue-effect target (``pred_eff``), the input-ignoring reference's choice
+    (``pred_ref``), A's index per row and the R^2 figures."""
+    subjects = cvae.subjects
+    norm = cvae.normalization["torques"]
     # the input-ignoring reference: label L's mean fatigued training stance
     tn_run = norm.transform(stances.t)
     ref_means = np.stack([tn_run[np.unique(pairs.f[split.train & (pairs.label == k)])].mean(axis=0)
                           for k in range(len(subjects))])
-
     n_lab = len(subjects)
     pred, pred_eff, pred_ref, a_of_row = [], [], [], []
     r2_decoded, r2_unchanged = [], []
@@ -193,12 +243,16 @@ def evaluate_transfer(run_dir: str | Path, truth_root: str | Path | None = None,
             for i in range(len(rows)):
                 r2_decoded.append(_nanmean(r2_per_channel(tgt[b], decoded[i, b])))
                 r2_unchanged.append(_nanmean(r2_per_channel(tgt[b], xn[i])))
-    if not pred:
-        raise ValidationError("no held-out control stances to decode", path=run_dir, column="visit",
-                              expected=f"held-out control stances of visit '{visit}'", actual=0)
-    pred, pred_eff, pred_ref = (np.concatenate(v) for v in (pred, pred_eff, pred_ref))
+    return {"pred": pred, "pred_eff": pred_eff, "pred_ref": pred_ref, "a_of_row": a_of_row,
+            "r2_decoded": r2_decoded, "r2_unchanged": r2_unchanged}
+
+
+def _scores(cases: dict[str, Any], subjects: list[str]) -> dict[str, Any]:
+    """Accuracies (all cases, other subjects', own subject's), baseline, R^2 and confusion."""
+    n_lab = len(subjects)
+    pred, pred_eff, pred_ref = (np.concatenate(cases[k]) for k in ("pred", "pred_eff", "pred_ref"))
     true = np.broadcast_to(np.arange(n_lab), pred.shape)
-    own = true == np.concatenate(a_of_row)[:, None]
+    own = true == np.concatenate(cases["a_of_row"])[:, None]
     confusion = np.zeros((n_lab, n_lab), dtype=int)  # [true B, chosen label]
     np.add.at(confusion, (true.ravel(), pred.ravel()), 1)
 
@@ -210,7 +264,7 @@ def evaluate_transfer(run_dir: str | Path, truth_root: str | Path | None = None,
 
         return {"all": share(ok), "other_subjects": share(ok[~own]), "own_subject": share(ok[own])}
 
-    result = {
+    return {
         "rule": ("for each held-out control stance of A and each subject B: decode with every label "
                  "(z = 0); correct when the output closest (MSE, normalised) to the mean true "
                  "transfer stance A -> B (A's walk regenerated with B's fatigue profile, OpenSim ID) "
@@ -218,7 +272,6 @@ def evaluate_transfer(run_dir: str | Path, truth_root: str | Path | None = None,
         "rule_effect": ("the same with the target x + (mean true A -> B stance - mean true control "
                         "stance of A): fatigue effects compared, the pipeline's errors common to both "
                         "conditions removed"),
-        "visit": visit, "truth_root": str(truth), "subjects": subjects,
         "n_control_stances": int(len(pred)), "n_cases": int(pred.size),
         "accuracy": shares(pred)["all"], "accuracy_split": shares(pred),
         "accuracy_effect": shares(pred_eff)["all"], "accuracy_effect_split": shares(pred_eff),
@@ -226,23 +279,11 @@ def evaluate_transfer(run_dir: str | Path, truth_root: str | Path | None = None,
         "baseline_subject_mean": shares(pred_ref)["all"],
         "baseline_note": "the first rule for a decoder that ignores its input and returns label L's "
                          "mean fatigued training stance",
-        "r2_decoded_vs_target_mean": float(np.mean(r2_decoded)),
-        "r2_unchanged_control_vs_target_mean": float(np.mean(r2_unchanged)),
+        "r2_decoded_vs_target_mean": float(np.mean(cases["r2_decoded"])),
+        "r2_unchanged_control_vs_target_mean": float(np.mean(cases["r2_unchanged"])),
         "per_target_subject_accuracy": {b: float(np.mean(pred[:, k] == k)) for k, b in enumerate(subjects)},
         "confusion_true_target_by_chosen_label": confusion.tolist(),
-        "n_target_stances": {k: int(len(v)) for k, v in groups.items()},
-        "goal": {"accuracy": ">= 0.8"},
     }
-    out = Path(out_dir) if out_dir is not None else run_dir / "models" / "evaluation"
-    out.mkdir(parents=True, exist_ok=True)
-    write_json_atomic(out / RESULT_FILE, result)
-    _figure(out / FIGURE_FILE, confusion, subjects, result)
-    write_run_record(out, {"command": "models transfer", "run_dir": str(run_dir),
-                           "truth_root": str(truth), "visit": visit,
-                           "max_stances_per_subject": max_stances_per_subject,
-                           "keep_targets": str(keep_targets) if keep_targets else None},
-                     seed=seed, name=RESULT_FILE.replace(".json", ".run.json"))
-    return result
 
 
 def _figure(path: Path, confusion: np.ndarray, subjects: list[str], result: dict) -> None:
