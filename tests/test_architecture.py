@@ -249,3 +249,68 @@ def test_core_imports_only_the_foundation(module):
     for i in INTERNAL:
         if i.source == module:
             assert LAYERS[_unit(i.target)] <= 1, repr(i)
+
+
+# ------------------------------------------------------------------------ the stage protocol
+#: former names of ``run``; a stage defines none of them (``biofatigue.core.stage``)
+FORMER_ACTION_NAMES = {"calibrate", "detect", "compute", "calculate", "estimate"}
+#: what a stage works on: arguments of ``run``, never of the constructor
+DATA_PARAMETERS = {"model", "motion", "orientations", "data", "recording", "table", "strides"}
+
+
+def _classes() -> dict[str, tuple[list[str], dict[str, ast.FunctionDef], str]]:
+    """Every module-level class of the package: its base names, methods and module."""
+    out = {}
+    for name, (path, _) in MODULES.items():
+        for node in ast.parse(path.read_text(encoding="utf-8")).body:
+            if isinstance(node, ast.ClassDef):
+                bases = [b.id if isinstance(b, ast.Name) else b.attr if isinstance(b, ast.Attribute) else ""
+                         for b in node.bases]
+                methods = {n.name: n for n in node.body if isinstance(n, (ast.FunctionDef, ast.AsyncFunctionDef))}
+                out[node.name] = (bases, methods, name)
+    return out
+
+
+CLASSES = _classes()
+
+
+def _is_stage(name: str, seen: frozenset = frozenset()) -> bool:
+    if name == "Stage":
+        return True
+    if name not in CLASSES or name in seen:
+        return False
+    return any(_is_stage(b, seen | {name}) for b in CLASSES[name][0])
+
+
+STAGES = sorted(n for n in CLASSES if n != "Stage" and _is_stage(n))
+
+
+def test_the_stages_are_found():
+    assert {"ImuCalibration", "InverseKinematics", "ImuEventDetector", "InverseDynamics",
+            "GaitParameters"} <= set(STAGES)
+
+
+@pytest.mark.parametrize("stage", STAGES)
+def test_a_stage_has_one_action_method_run(stage):
+    bases, methods, module = CLASSES[stage]
+    former = sorted(FORMER_ACTION_NAMES & set(methods))
+    assert former == [], f"{module}.{stage} defines {former}: the action method is run"
+    if not stage.startswith("Base") and "__init__" in methods:
+        assert "run" in methods or any("run" in CLASSES.get(b, ([], {}, ""))[1] for b in bases), stage
+
+
+@pytest.mark.parametrize("stage", STAGES)
+def test_a_stage_constructor_takes_no_data(stage):
+    _, methods, module = CLASSES[stage]
+    init = methods.get("__init__")
+    if init is None:
+        return
+    params = {a.arg for a in [*init.args.posonlyargs, *init.args.args, *init.args.kwonlyargs]}
+    assert sorted(params & DATA_PARAMETERS) == [], (
+        f"{module}.{stage}.__init__ takes data: pass it to run(...) instead")
+
+
+def test_one_toml_reader():
+    """TOML is read in biofatigue.core.config only (read_toml; build_params for the dataclasses)."""
+    readers = sorted({i.source for i in IMPORTS if i.target.split(".")[0] == "tomllib"})
+    assert readers == ["biofatigue.core.config"]
