@@ -471,7 +471,8 @@ class InverseDynamics(BaseInverseDynamics):
         config = config if config is not None else _DEFAULTS
         if not isinstance(config, InverseDynamicsConfig):
             raise ValidationError("the inverse-dynamics configuration must be an InverseDynamicsConfig",
-                                  column="config", expected="InverseDynamicsConfig or None",
+                                  column="config",
+                                  expected="InverseDynamicsConfig or None (the model is an argument of run)",
                                   actual=type(config).__name__)
         # only the stage's own fields: a subclass (the pipeline's step parameters) carries more
         own = {f.name: getattr(config, f.name) for f in fields(InverseDynamicsConfig)}

@@ -220,3 +220,18 @@ def test_body_origin_acceleration_from_a_mounted_imu():
                                    mount.as_quat(scalar_first=True))
     inner = slice(5, -5)  # np.gradient is first order at the ends
     assert np.max(np.abs(est[inner] - a_origin[inner])) < 1e-4
+
+
+def test_configured_once_model_given_to_run():
+    """The constructor takes the configuration (or overrides of it); the model goes to run."""
+    from biofatigue.dynamics import InverseDynamicsConfig
+
+    frame, q, qdd = swing_motion()
+    by_config = InverseDynamics(InverseDynamicsConfig(lowpass_hz=None)).run(frame, pendulum_model())
+    by_override = InverseDynamics(lowpass_hz=None).run(frame, model=pendulum_model())
+    assert by_config.config == by_override.config == InverseDynamicsConfig(lowpass_hz=None)
+    np.testing.assert_array_equal(by_config.forces_.to_numpy(), by_override.forces_.to_numpy())
+    with pytest.raises(ValidationError, match="argument of run"):
+        InverseDynamics(pendulum_model())
+    with pytest.raises(ValidationError, match="unknown inverse-dynamics setting"):
+        InverseDynamics(low_pass=6.0)
