@@ -206,6 +206,18 @@ def _search_start(fits: list[tuple[float, np.ndarray]], delta: float) -> np.ndar
     return q0 + (q1 - q0) * ((delta - d0) / (d1 - d0))
 
 
+def _orientation_reference(t, quats, labels, used, thigh_cols):
+    """``(all_q, ref_q, bad)``: the used sensors' orientations (virtual thighs last), the same
+    with non-finite frames set to identity, and those frames (reported and skipped)."""
+    all_q = np.concatenate([quats[:, [labels.index(lab) for lab in used]]]
+                           + [thigh_cols[s][:, None] for s in thigh_cols], axis=1) \
+        if thigh_cols else quats[:, [labels.index(lab) for lab in used]]
+    bad = ~np.all(np.isfinite(all_q.reshape(len(t), -1)), axis=1)
+    ref_q = all_q.copy()
+    ref_q[bad] = np.array([1.0, 0.0, 0.0, 0.0])
+    return all_q, ref_q, bad
+
+
 class InverseKinematics(Stage):
     """Joint angles from calibrated (pre-rotated) sensor orientations.
 
@@ -244,150 +256,26 @@ class InverseKinematics(Stage):
         static_window_s
             The calibration window: the knee is held at its default there.
         """
-        osim = opensim()
         cfg = self.config
         stage_start = _time.perf_counter()
         # wall-clock seconds of the stage's parts (``stage``, ``solve``, ``thighless`` and its
         # ``thighless_*`` parts summed over legs), for benchmarks; kept out of the report, which
         # describes the result
         self.timings_s_: dict[str, float] = {}
-        if isinstance(model, (str, Path)):
-            model = load_model(model, imu_frames=False)  # ValidationError for unreadable files
-        else:
-            model = osim.Model(model)  # a copy: the caller's model is not changed
-        model.finalizeConnections()
-        if cfg.overground:
-            prepare_for_overground(model)
-        t_all = np.asarray(orientations.time_s, dtype=float)
+        model = self._prepared_model(model)
         labels = list(orientations.labels)
-        q_all = np.asarray(orientations.quaternions, dtype=float)
-        check_sensor_signals(len(t_all), labels, gyro_rad_s=gyro_rad_s, acc_m_s2=acc_m_s2)
-        if cfg.time_range_s is not None:
-            t0, t1 = cfg.time_range_s
-            if t1 <= t0 or t0 > t_all[-1] + 1e-9 or t1 < t_all[0] - 1e-9:
-                raise ValidationError("IK time range is outside the data", column="time_range",
-                                      expected=f"within [{t_all[0]:g}, {t_all[-1]:g}] s",
-                                      actual=f"{t0:g}:{t1:g}")
-            sel = (t_all >= t0 - 1e-9) & (t_all <= t1 + 1e-9)
-        else:
-            sel = np.ones(len(t_all), bool)
-        t = t_all[sel]
-        quats = q_all[sel]
-        gyro = None if gyro_rad_s is None else np.asarray(gyro_rad_s, float)[sel]
-        acc = None if acc_m_s2 is None else np.asarray(acc_m_s2, float)[sel]
-        if len(t) < 2:
-            raise ValidationError("too few frames to solve", expected=">= 2", actual=len(t))
-
-        frames = offset_frames(model)
-        missing = [lab for lab in cfg.required_labels if lab not in labels]
-        if missing:
-            raise ValidationError("a sensor required for IK is missing from the orientation table",
-                                  column=missing[0], expected=f"labels including {list(cfg.required_labels)}",
-                                  actual=labels)
-        no_frame = [lab for lab in labels if lab not in frames]
-        missing = [lab for lab in cfg.required_labels if lab in no_frame]
-        if missing:
-            raise ValidationError("the model has no frame for a required sensor (calibrate first)",
-                                  column=missing[0], expected=f"a '{missing[0]}' frame in the model",
-                                  actual="missing")
-        used = [lab for lab in labels if lab in frames and lab not in cfg.exclude_labels]
-        excluded = [lab for lab in labels if lab in cfg.exclude_labels]
-        if no_frame:
-            log.warning("sensors without a model frame are not used: %s", ", ".join(no_frame))
-
-        # ---- thigh-less knee fit -> virtual thigh orientations
-        have_thigh = any(lab in used for lab in THIGH_LABELS)
-        mode = cfg.thighless
-        thigh_cols: dict[str, np.ndarray] = {}
-        self.thighless_ = {}
-        if mode != "off" and not have_thigh:
-            sides = [s for s in ("r", "l") if f"tibia_{s}_imu" in used]
-            can = acc is not None and "pelvis_imu" in used and sides
-            if mode == "on" and not can:
-                raise ValidationError("the thigh-less method needs accelerations of the sacrum and "
-                                      "shank sensors", column="acc_m_s2",
-                                      expected="pelvis_imu and tibia_*_imu accelerations",
-                                      actual="missing" if acc is None else f"labels {used}")
-            if can:
-                tic = _time.perf_counter()
-                thigh_cols, quats = self._thighless(model, frames, t, labels, quats, gyro, acc, sides,
-                                                    static_window_s)
-                self.timings_s_["thighless"] = _time.perf_counter() - tic
-            else:
-                log.warning("no thigh sensor and no accelerations: orientation-only IK is "
-                            "ill-posed at hip and knee (expect a crouch)")
-        for side, q_femur in thigh_cols.items():
-            name = f"femur_{side}_imu"
-            if name not in frames:
-                body = model.getBodySet().get(f"femur_{side}" if model.getBodySet().contains(f"femur_{side}")
-                                              else self.thighless_[side]["femur_body"])
-                fr = osim.PhysicalOffsetFrame(name, body, osim.Transform())
-                body.addComponent(fr)
-        if thigh_cols:
-            model.finalizeConnections()
-            frames = offset_frames(model)
-
-        # ---- lock what no sensor observes
+        t, quats, gyro, acc = self._selected_frames(orientations, gyro_rad_s, acc_m_s2)
+        frames, used, excluded, no_frame = self._sensors(model, labels)
+        thigh_cols, quats, frames = self._virtual_thighs(model, frames, t, labels, quats, gyro, acc,
+                                                         used, static_window_s)
         model_labels = used + [f"femur_{s}_imu" for s in thigh_cols]
-        observed = set()
-        for lab in model_labels:
-            observed.update(_path_coordinates(model, frames[lab].findBaseFrame().getName()))
-        deps = _dependent_coordinates(model)
-        cset = model.getCoordinateSet()
-        all_names = [cset.get(i).getName() for i in range(cset.getSize())]
-        unknown = [c for c in cfg.unlock if c not in all_names]
-        if unknown:
-            raise ValidationError("--unlock names a coordinate the model does not have", column="unlock",
-                                  expected="coordinates of the model, e.g. " + ", ".join(
-                                      n for n in all_names if cset.get(n).getDefaultLocked())[:200],
-                                  actual=", ".join(unknown))
-        model_locked = [n for n in all_names if cset.get(n).getDefaultLocked()]
-        locked, unlocked = [], []
-        for i in range(cset.getSize()):
-            c = cset.get(i)
-            name = c.getName()
-            if name in deps:
-                continue
-            translational = c.getMotionType() == osim.Coordinate.Translational
-            if (cfg.lock_unobserved and name not in observed) or (cfg.lock_translations and translational):
-                c.setDefaultLocked(True)
-                locked.append(name)
-            elif c.getDefaultLocked() and (name in cfg.unlock or (cfg.unlock_observed and name in observed)):
-                c.setDefaultLocked(False)
-                unlocked.append(name)
-            elif c.getDefaultLocked():
-                locked.append(name)  # the model's own lock, honoured
-        kept = [n for n in model_locked if n not in unlocked]
-        if unlocked:
-            log.info("IK frees coordinates the model locks: %s", ", ".join(unlocked))
-
-        # ---- orientation reference (non-finite frames are reported and skipped)
-        all_q = np.concatenate([quats[:, [labels.index(lab) for lab in used]]]
-                               + [thigh_cols[s][:, None] for s in thigh_cols], axis=1) \
-            if thigh_cols else quats[:, [labels.index(lab) for lab in used]]
-        bad = ~np.all(np.isfinite(all_q.reshape(len(t), -1)), axis=1)
-        ref_q = all_q.copy()
-        ref_q[bad] = np.array([1.0, 0.0, 0.0, 0.0])
+        locked, unlocked, model_locked, kept = self._lock_unobserved(model, frames, model_labels)
+        all_q, ref_q, bad = _orientation_reference(t, quats, labels, used, thigh_cols)
         weights = {lab: float(cfg.sensor_weights.get(lab, cfg.default_weight)) for lab in used}
         for s in thigh_cols:
             weights[f"femur_{s}_imu"] = float(cfg.sensor_weights.get(f"femur_{s}_imu", cfg.thighless_weight))
-        engine, fallback = cfg.engine, None
-        self.unconverged_frames_: list[int] = []
-        start = _time.perf_counter()
-        if engine == "vectorised":
-            try:
-                values, max_err, failures, names = self._solve_vectorised(
-                    model, frames, model_labels, weights, t, all_q, bad)
-            except ValidationError as exc:
-                fallback = str(exc)
-                engine = "opensim"
-                log.warning("vectorised IK cannot use this model (%s): OpenSim's solver is used for "
-                            "this trial", exc)
-        if engine == "opensim":
-            start = _time.perf_counter()
-            values, max_err, failures, names = self._solve_opensim(
-                model, model_labels, weights, t, all_q, ref_q, bad)
-        elapsed = _time.perf_counter() - start
+        values, max_err, failures, names, engine, fallback, elapsed = self._solve(
+            model, frames, model_labels, weights, t, all_q, ref_q, bad)
         self.timings_s_["solve"] = elapsed
         self.model_ = model
         self.coordinates_ = pd.DataFrame(values, index=pd.Index(t, name="time"), columns=names)
@@ -419,6 +307,168 @@ class InverseKinematics(Stage):
         }
         self.timings_s_["stage"] = _time.perf_counter() - stage_start
         return self
+
+    # -- the steps of run -----------------------------------------------------------------
+    def _prepared_model(self, model):
+        """A copy of the model (or the model read from a path), prepared for overground walking."""
+        osim = opensim()
+        if isinstance(model, (str, Path)):
+            model = load_model(model, imu_frames=False)  # ValidationError for unreadable files
+        else:
+            model = osim.Model(model)  # a copy: the caller's model is not changed
+        model.finalizeConnections()
+        if self.config.overground:
+            prepare_for_overground(model)
+        return model
+
+    def _selected_frames(self, orientations, gyro_rad_s, acc_m_s2):
+        """``(t, quats, gyro, acc)`` inside the configured time range (all frames without one)."""
+        cfg = self.config
+        t_all = np.asarray(orientations.time_s, dtype=float)
+        labels = list(orientations.labels)
+        q_all = np.asarray(orientations.quaternions, dtype=float)
+        check_sensor_signals(len(t_all), labels, gyro_rad_s=gyro_rad_s, acc_m_s2=acc_m_s2)
+        if cfg.time_range_s is not None:
+            t0, t1 = cfg.time_range_s
+            if t1 <= t0 or t0 > t_all[-1] + 1e-9 or t1 < t_all[0] - 1e-9:
+                raise ValidationError("IK time range is outside the data", column="time_range",
+                                      expected=f"within [{t_all[0]:g}, {t_all[-1]:g}] s",
+                                      actual=f"{t0:g}:{t1:g}")
+            sel = (t_all >= t0 - 1e-9) & (t_all <= t1 + 1e-9)
+        else:
+            sel = np.ones(len(t_all), bool)
+        t = t_all[sel]
+        quats = q_all[sel]
+        gyro = None if gyro_rad_s is None else np.asarray(gyro_rad_s, float)[sel]
+        acc = None if acc_m_s2 is None else np.asarray(acc_m_s2, float)[sel]
+        if len(t) < 2:
+            raise ValidationError("too few frames to solve", expected=">= 2", actual=len(t))
+        return t, quats, gyro, acc
+
+    def _sensors(self, model, labels):
+        """``(frames, used, excluded, no_frame)``: the model's sensor frames and which labels IK uses."""
+        cfg = self.config
+        frames = offset_frames(model)
+        missing = [lab for lab in cfg.required_labels if lab not in labels]
+        if missing:
+            raise ValidationError("a sensor required for IK is missing from the orientation table",
+                                  column=missing[0], expected=f"labels including {list(cfg.required_labels)}",
+                                  actual=labels)
+        no_frame = [lab for lab in labels if lab not in frames]
+        missing = [lab for lab in cfg.required_labels if lab in no_frame]
+        if missing:
+            raise ValidationError("the model has no frame for a required sensor (calibrate first)",
+                                  column=missing[0], expected=f"a '{missing[0]}' frame in the model",
+                                  actual="missing")
+        used = [lab for lab in labels if lab in frames and lab not in cfg.exclude_labels]
+        excluded = [lab for lab in labels if lab in cfg.exclude_labels]
+        if no_frame:
+            log.warning("sensors without a model frame are not used: %s", ", ".join(no_frame))
+        return frames, used, excluded, no_frame
+
+    def _virtual_thighs(self, model, frames, t, labels, quats, gyro, acc, used, static_window_s):
+        """Thigh-less knee fit: virtual thigh orientations and their ``femur_*_imu`` frames.
+
+        Returns ``(thigh_cols, quats, frames)``: side -> (T, 4) thigh orientation, the
+        orientations, and the model's sensor frames (with the virtual ones added).
+        """
+        osim = opensim()
+        cfg = self.config
+        have_thigh = any(lab in used for lab in THIGH_LABELS)
+        mode = cfg.thighless
+        thigh_cols: dict[str, np.ndarray] = {}
+        self.thighless_ = {}
+        if mode != "off" and not have_thigh:
+            sides = [s for s in ("r", "l") if f"tibia_{s}_imu" in used]
+            can = acc is not None and "pelvis_imu" in used and sides
+            if mode == "on" and not can:
+                raise ValidationError("the thigh-less method needs accelerations of the sacrum and "
+                                      "shank sensors", column="acc_m_s2",
+                                      expected="pelvis_imu and tibia_*_imu accelerations",
+                                      actual="missing" if acc is None else f"labels {used}")
+            if can:
+                tic = _time.perf_counter()
+                thigh_cols, quats = self._thighless(model, frames, t, labels, quats, gyro, acc, sides,
+                                                    static_window_s)
+                self.timings_s_["thighless"] = _time.perf_counter() - tic
+            else:
+                log.warning("no thigh sensor and no accelerations: orientation-only IK is "
+                            "ill-posed at hip and knee (expect a crouch)")
+        for side, q_femur in thigh_cols.items():
+            name = f"femur_{side}_imu"
+            if name not in frames:
+                body = model.getBodySet().get(f"femur_{side}" if model.getBodySet().contains(f"femur_{side}")
+                                              else self.thighless_[side]["femur_body"])
+                fr = osim.PhysicalOffsetFrame(name, body, osim.Transform())
+                body.addComponent(fr)
+        if thigh_cols:
+            model.finalizeConnections()
+            frames = offset_frames(model)
+        return thigh_cols, quats, frames
+
+    def _lock_unobserved(self, model, frames, model_labels):
+        """Lock what no sensor observes (and translations, as configured); free what is asked.
+
+        Returns ``(locked, unlocked, model_locked, kept)`` coordinate names.
+        """
+        osim = opensim()
+        cfg = self.config
+        observed = set()
+        for lab in model_labels:
+            observed.update(_path_coordinates(model, frames[lab].findBaseFrame().getName()))
+        deps = _dependent_coordinates(model)
+        cset = model.getCoordinateSet()
+        all_names = [cset.get(i).getName() for i in range(cset.getSize())]
+        unknown = [c for c in cfg.unlock if c not in all_names]
+        if unknown:
+            raise ValidationError("--unlock names a coordinate the model does not have", column="unlock",
+                                  expected="coordinates of the model, e.g. " + ", ".join(
+                                      n for n in all_names if cset.get(n).getDefaultLocked())[:200],
+                                  actual=", ".join(unknown))
+        model_locked = [n for n in all_names if cset.get(n).getDefaultLocked()]
+        locked, unlocked = [], []
+        for i in range(cset.getSize()):
+            c = cset.get(i)
+            name = c.getName()
+            if name in deps:
+                continue
+            translational = c.getMotionType() == osim.Coordinate.Translational
+            if (cfg.lock_unobserved and name not in observed) or (cfg.lock_translations and translational):
+                c.setDefaultLocked(True)
+                locked.append(name)
+            elif c.getDefaultLocked() and (name in cfg.unlock or (cfg.unlock_observed and name in observed)):
+                c.setDefaultLocked(False)
+                unlocked.append(name)
+            elif c.getDefaultLocked():
+                locked.append(name)  # the model's own lock, honoured
+        kept = [n for n in model_locked if n not in unlocked]
+        if unlocked:
+            log.info("IK frees coordinates the model locks: %s", ", ".join(unlocked))
+        return locked, unlocked, model_locked, kept
+
+    def _solve(self, model, frames, model_labels, weights, t, all_q, ref_q, bad):
+        """The configured engine's solution; the vectorised engine falls back to OpenSim's.
+
+        Returns ``(values, max_err, failures, names, engine, fallback, elapsed_s)``.
+        """
+        engine, fallback = self.config.engine, None
+        self.unconverged_frames_: list[int] = []
+        start = _time.perf_counter()
+        if engine == "vectorised":
+            try:
+                values, max_err, failures, names = self._solve_vectorised(
+                    model, frames, model_labels, weights, t, all_q, bad)
+            except ValidationError as exc:
+                fallback = str(exc)
+                engine = "opensim"
+                log.warning("vectorised IK cannot use this model (%s): OpenSim's solver is used for "
+                            "this trial", exc)
+        if engine == "opensim":
+            start = _time.perf_counter()
+            values, max_err, failures, names = self._solve_opensim(
+                model, model_labels, weights, t, all_q, ref_q, bad)
+        elapsed = _time.perf_counter() - start
+        return values, max_err, failures, names, engine, fallback, elapsed
 
     # ------------------------------------------------------------------------------------
     def _solve_opensim(self, model, model_labels, weights, t, all_q, ref_q, bad):
