@@ -47,7 +47,7 @@ def main() -> None:
 
     import torch
 
-    from biofatigue.fatiguefusion import FatigueFusion, SynthesisConfig, load_source, resolve_model
+    from biofatigue.fatiguefusion import FatigueFusion, SynthesisConfig, load_source, source_model
 
     torch.set_num_threads(1)
     with tempfile.TemporaryDirectory() as tmp:
@@ -60,7 +60,7 @@ def main() -> None:
         t = time.perf_counter()
         src = load_source(source, run_dir=args.run_dir, mass_kg=None if args.source else 70.0,
                           height_cm=None if args.source else 175.0)
-        model, _ = resolve_model(src)
+        model, _ = source_model(src)
         t_src = time.perf_counter() - t
         walk_s = float(src.time_s[-1] - src.time_s[0])
         cfg = SynthesisConfig(profiles=((args.profile, 1.0),), intensity=0.2)

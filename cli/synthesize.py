@@ -68,7 +68,7 @@ def synthesize(run_dir: Path, source: str, out: Path, profile: str, progressive:
     OpenSim GUI with the model written beside it.
     """
     import numpy as np  # lazy: --help imports every command module
-    from biofatigue.fatiguefusion import FatigueFusion, SynthesisConfig, load_source, outputs_of, parse_profiles, resolve_model, write_outputs  # lazy: --help imports every command module
+    from biofatigue.fatiguefusion import FatigueFusion, SynthesisConfig, load_source, outputs_of, parse_profiles, source_model, write_outputs  # lazy: --help imports every command module
 
     for option, value, lo, hi, unit in (("--mass-kg", mass_kg, 10.0, 300.0, "kg"),
                                         ("--height-cm", height_cm, 50.0, 250.0, "cm")):
@@ -98,7 +98,7 @@ def synthesize(run_dir: Path, source: str, out: Path, profile: str, progressive:
         {"source motion": src.path, "model": src.model_path, "weight schedule": schedule,
          "tempo stride table": cfg.tempo if cfg.tempo.lower().endswith(".csv") else None},
         {f"output {p.name}": p for p in outputs_of(out, model)})
-    osim_model, _ = resolve_model(src)
+    osim_model, _ = source_model(src)
     out.parent.mkdir(parents=True, exist_ok=True)
     result = ff.synthesize(src, cfg, osim_model)
     # the model the motion opens with goes beside it unless the user gave one (a run trial's

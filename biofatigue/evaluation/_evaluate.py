@@ -61,13 +61,13 @@ from biofatigue.evaluation._features import FeatureConfig, MotionFeatures
 from biofatigue.evaluation._report import progressive_figure, write_evaluation
 from biofatigue.core.metrics import (diversity, fid, mae, pearson_flat, pearson_per_coordinate,
                                             to_percent)
-from biofatigue.fatiguefusion import FatigueFusion, StanceBatch, SynthesisConfig, load_source, resolve_model
+from biofatigue.fatiguefusion import FatigueFusion, StanceBatch, SynthesisConfig, load_source, source_model
 from biofatigue.fatiguefusion import Q_COLUMNS
 from biofatigue.io import read_table
 from biofatigue.learn import (
     canonical_heading,
     encode_stances,
-    truth_root_of as _root,
+    truth_root_of,
     evaluation_stances,
     load_run,
 )
@@ -155,11 +155,6 @@ def true_stances(motion: Path, strides: Path, frames_per_stance: int) -> np.ndar
                               expected="straight, unflagged strides", actual=0)
     enc = encode_stances(data.reset_index(drop=True), st, frames_per_stance)
     return np.stack([canonical_heading(e, Q_COLUMNS)[0] for e in enc])
-
-
-def truth_root_of(run_dir: Path) -> Path:
-    """``<dataset_root>/truth`` of the tree a run was preprocessed from (its ``run.json``)."""
-    return _root(run_dir)
 
 
 # ------------------------------------------------------------------------------------------
@@ -563,7 +558,7 @@ def _summary(table1: pd.DataFrame, per_pair: pd.DataFrame, table2: pd.DataFrame)
 def _progressive_example(ff: FatigueFusion, sa: _Subject, b: str, path: Path, seed: int) -> Path:
     """The paper's progressive experiment on A's whole walk: A's non-fatigued state to B's
     fatigue, 30 % intensity; figure of the source and the synthesized motion over time."""
-    model, _ = resolve_model(sa.src)
+    model, _ = source_model(sa.src)
     cfg = SynthesisConfig(profiles=((b, 1.0),), progressive=True, intensity=0.3, seed=seed)
     result = ff.synthesize(sa.src, cfg, model)
     w = ff.stance_weights(result.batch, sa.src, cfg)

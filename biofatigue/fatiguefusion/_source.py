@@ -148,7 +148,7 @@ def check_model_coordinates(model: Any, columns, path: Path | None) -> None:
                               actual=f"{len(unknown)} missing: {unknown[:6]}")
 
 
-def detect_strides(model: Any, motion: pd.DataFrame, path: Path) -> dict[str, pd.DataFrame]:
+def kinematic_strides(model: Any, motion: pd.DataFrame, path: Path) -> dict[str, pd.DataFrame]:
     """Per-foot stride tables of a motion from the kinematic detector (FK heel and toe points)."""
     rad = motion.copy()
     rot = [c for c in rad.columns if c not in consts.NOT_CONVERTED_TO_DEGREES]
@@ -277,7 +277,7 @@ def load_source(source: str | Path, *, run_dir: str | Path | None = None, model:
     return SourceMotion(motion, path, model_path, mass, height, strides, acc, label, notes, file_in_degrees)
 
 
-def resolve_model(src: SourceMotion) -> tuple[Any, Path | None]:
+def source_model(src: SourceMotion) -> tuple[Any, Path | None]:
     """The opensim.Model of the source: its own ``.osim`` or the project's model at its size.
 
     Fills the source's mass and height from the model where they are unknown; detects the
@@ -303,7 +303,7 @@ def resolve_model(src: SourceMotion) -> tuple[Any, Path | None]:
         model.initSystem()
     check_model_coordinates(model, [c for c in src.motion.columns], src.path)
     if not src.strides:
-        src.strides = detect_strides(model, src.motion, src.path)
+        src.strides = kinematic_strides(model, src.motion, src.path)
         src.notes.append("stances from the kinematic detector (FK heel/toe points of the motion)")
     if not any(src.stances(f) for f in FEET):
         raise ValidationError("no stance detected in the motion", path=src.path, column="strides",

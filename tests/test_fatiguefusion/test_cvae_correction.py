@@ -36,11 +36,11 @@ def test_profile_only_is_the_label_profile_applied_to_the_torques(ff_and_tnf):
 
 
 def test_synthesis_switch_reaches_the_motion(ff_and_tnf, fusion_run):
-    from biofatigue.fatiguefusion import SynthesisConfig, load_source, resolve_model
+    from biofatigue.fatiguefusion import SynthesisConfig, load_source, source_model
 
     ff, _ = ff_and_tnf
     src = load_source("sub_01/st_control", run_dir=fusion_run)
-    model, _ = resolve_model(src)
+    model, _ = source_model(src)
     kw = dict(profiles=(("sub_02", 1.0),), tempo="source", intensity=0.0)
     full = ff.synthesize(src, SynthesisConfig(**kw, seed=0), model).motion
     only = [ff.synthesize(src, SynthesisConfig(**kw, seed=s, cvae_correction=False), model).motion for s in (0, 3)]

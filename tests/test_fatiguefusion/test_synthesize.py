@@ -26,11 +26,11 @@ def _files(folder: Path) -> dict[str, str]:
 @pytest.fixture(scope="module")
 def chain(fusion_run):
     """The loaded models, a source and its model (library level, for the direction tests)."""
-    from biofatigue.fatiguefusion import FatigueFusion, load_source, resolve_model
+    from biofatigue.fatiguefusion import FatigueFusion, load_source, source_model
 
     ff = FatigueFusion(fusion_run)
     src = load_source("sub_01/st_control", run_dir=fusion_run)
-    model, _ = resolve_model(src)
+    model, _ = source_model(src)
     return ff, src, model
 
 
