@@ -30,6 +30,7 @@ and of the full OpenSense set with thigh sensors (the figures in ``biofatigue/ik
 Usage::
 
     /work/venv/bin/python benchmarks/bench_ik.py [--seconds 8] [--rate 128]
+    /work/venv/bin/python benchmarks/bench_ik.py --seconds 90 --modes auto --no-tool --engines vectorised
     /work/venv/bin/python benchmarks/bench_ik.py --accuracy [--seconds 6] [--rate 128] [--engine vectorised]
     /work/venv/bin/python benchmarks/bench_ik.py --vs-opensim [--seconds 6]
 """
@@ -60,6 +61,9 @@ def main() -> None:
     ap.add_argument("--no-tool", action="store_true", help="skip OpenSim's IMUInverseKinematicsTool")
     ap.add_argument("--modes", default="off,auto",
                     help="thigh-less modes to time the stage with (comma-separated: off, auto)")
+    ap.add_argument("--engines", default="opensim,vectorised",
+                    help="stage engines to run (comma-separated: opensim, vectorised); the engine "
+                         "comparison needs both")
     args = ap.parse_args()
     os.environ.setdefault("BIOFATIGUE_QUIET", "1")
     if args.accuracy:
@@ -107,13 +111,15 @@ def main() -> None:
             tool_q = to_radians(read_table(mot))
 
         runs = {}
-        for engine in ("opensim", "vectorised"):
+        cpu = {}
+        for engine in args.engines.split(","):
             for thighless in args.modes.split(","):
-                tic = time.perf_counter()
+                tic, cpu_tic = time.perf_counter(), time.process_time()
                 ik = InverseKinematics(IKConfig(engine=engine, thighless=thighless)).run(
                     cal.model_, cal.orientations_, gyro_rad_s=rec.gyro_rad_s, acc_m_s2=rec.acc_m_s2,
                     static_window_s=cal.window_s_)
                 runs[engine, thighless] = (ik, time.perf_counter() - tic)
+                cpu[engine, thighless] = time.process_time() - cpu_tic
 
     print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} CPUs, "
           f"load average {os.getloadavg()[0]:.1f}; one math thread per solve")
@@ -121,7 +127,16 @@ def main() -> None:
     if tool_s is not None:
         print(f"OpenSim IMUInverseKinematicsTool          : {n / tool_s:9.1f} frames/s  ({tool_s:.2f} s, incl. file I/O)")
     for thighless, name in (("off", "same sensors, thigh-less off"), ("auto", "thigh-less on (DUO-GAIT default)")):
-        if ("opensim", thighless) not in runs:
+        for engine in ("opensim", "vectorised"):  # CPU time: the figure that other jobs disturb least
+            if (engine, thighless) in runs:
+                print(f"IK stage, {name}, engine {engine}: {n / cpu[engine, thighless]:9.1f} frames/s of CPU "
+                      f"time ({cpu[engine, thighless]:.2f} s)")
+        if ("opensim", thighless) not in runs or ("vectorised", thighless) not in runs:
+            if ("vectorised", thighless) in runs and getattr(runs["vectorised", thighless][0], "timings_s_", None):
+                tm = runs["vectorised", thighless][0].timings_s_
+                rest = tm["stage"] - tm.get("solve", 0.0) - tm.get("thighless", 0.0)
+                print("  breakdown vectorised (s): " + ", ".join(f"{k} {x:.2f}" for k, x in tm.items() if k != "stage")
+                      + f", rest {rest:.2f}")
             continue
         (o, o_s), (v, v_s) = runs["opensim", thighless], runs["vectorised", thighless]
         print(f"IK stage, {name}:")

@@ -227,10 +227,6 @@ def _band_matrix(band: np.ndarray) -> sp.csr_matrix:
     return sp.diags([d2, d1, d0, d1, d2], [-2, -1, 0, 1, 2], shape=(n, n)).tocsr()
 
 
-def _second_difference(n: int) -> sp.csr_matrix:
-    return sp.diags([np.ones(n - 2), -2 * np.ones(n - 2), np.ones(n - 2)], [0, 1, 2], shape=(n - 2, n)).tocsr()
-
-
 @dataclass
 class ShankMeasurement:
     """What the fit needs, all in the tibia frame: angular rate, its derivative, and d''.
@@ -372,14 +368,16 @@ def _value_and_derivatives(pp: PPoly, x: np.ndarray, n: int) -> list[np.ndarray]
     polynomials, to rounding).
 
     All derivatives come from one Horner pass (repeated synthetic division: ``p_j`` holds the
-    j-th derivative over j!), about half the arithmetic of one pass per derivative.
+    j-th derivative over j!), about half the arithmetic of one pass per derivative. The pass
+    runs on (3, N) blocks, each component's N values contiguous (on (N, 3) blocks numpy's
+    loops run over three values at a time, ~1.6x slower); the results are (N, 3) views of them.
     """
-    c, brk = pp.c, pp.x
-    i = np.clip(np.searchsorted(brk, x, side="right") - 1, 0, c.shape[1] - 1)
-    dx = (x - brk[i])[:, None]
-    # (order + 1, N, 3), highest power first; np.take on the interval-major copy is ~10x
-    # faster than fancy indexing the middle axis
-    coef = np.moveaxis(np.take(np.ascontiguousarray(np.moveaxis(c, 1, 0)), i, axis=0), 0, 1)
+    brk = pp.x
+    c = np.ascontiguousarray(np.moveaxis(pp.c, 2, 1))  # (order + 1, 3, intervals): small
+    i = np.clip(np.searchsorted(brk, x, side="right") - 1, 0, c.shape[2] - 1)
+    dx = x - brk[i]
+    # (order + 1, 3, N), highest power first
+    coef = np.take(c, i, axis=2)
     p = [coef[0].copy()] + [None] * n   # p[j] stays zero (None) until coefficient j is reached
     for m in range(1, coef.shape[0]):
         for j in range(min(m, n), 0, -1):
@@ -394,22 +392,55 @@ def _value_and_derivatives(pp: PPoly, x: np.ndarray, n: int) -> list[np.ndarray]
     for j in range(n + 1):
         fac *= max(j, 1)
         v = np.zeros_like(p[0]) if p[j] is None else p[j]
-        out.append(v * fac if j > 1 else v)
+        out.append((v * fac if j > 1 else v).T)
     return out
 
 
-def _model_acceleration(geometry: KneeGeometry, meas: ShankMeasurement, q, qd, qdd, sl):
-    """d'' in the tibia frame for d = -R H(q), and its partial derivatives."""
-    qc = geometry._clip(q)
-    h, h1, h2, h3 = _value_and_derivatives(geometry._h_pp, qc, 3)
+def _rotation_terms(meas: ShankMeasurement, sl) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Columns (each (3, N), component-major) of ``Omega = [alpha]x + [w]x [w]x`` per sample:
+    ``Omega v`` is ``alpha x v + w x (w x v)``, the same for every knee trajectory, so a fit
+    builds it once and applies it as three column products (three cross products per
+    application otherwise)."""
     w, a = meas.omega_rad_s[sl], meas.alpha_rad_s2[sl]
-    qd_, qdd_ = qd[:, None], qdd[:, None]
-    w_h1 = _cross(w, h1)
-    d = -(_cross(a, h) + _cross(w, _cross(w, h)) + 2 * w_h1 * qd_ + h2 * qd_**2 + h1 * qdd_)
-    dq = -(_cross(a, h1) + _cross(w, w_h1) + 2 * _cross(w, h2) * qd_ + h3 * qd_**2 + h2 * qdd_)
-    dqd = -(2 * w_h1 + 2 * h2 * qd_)
+    om = w[:, :, None] * w[:, None, :]
+    om -= np.einsum("ti,ti->t", w, w)[:, None, None] * np.eye(3)
+    om[:, 0, 1] -= a[:, 2]
+    om[:, 0, 2] += a[:, 1]
+    om[:, 1, 0] += a[:, 2]
+    om[:, 1, 2] -= a[:, 0]
+    om[:, 2, 0] -= a[:, 1]
+    om[:, 2, 1] += a[:, 0]
+    return tuple(np.ascontiguousarray(om[:, :, k].T) for k in range(3))
+
+
+def _cross_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Cross products of (3, N) component-major arrays."""
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    out[0] = a[1] * b[2] - a[2] * b[1]
+    out[1] = a[2] * b[0] - a[0] * b[2]
+    out[2] = a[0] * b[1] - a[1] * b[0]
+    return out
+
+
+def _model_acceleration(geometry: KneeGeometry, meas: ShankMeasurement, q, qd, qdd, sl, omega=None):
+    """d'' in the tibia frame for d = -R H(q), and its partial derivatives, each (N, 3);
+    ``omega``: the columns from :func:`_rotation_terms` of the same ``meas`` and ``sl`` (built
+    when None).
+
+    Computed component-major, (3, N) (each component's N values contiguous: numpy's loops over
+    (N, 3) arrays times (N, 1) factors run three values at a time, several times slower), and
+    returned as (N, 3) views.
+    """
+    qc = geometry._clip(q)
+    h, h1, h2, h3 = (v.T for v in _value_and_derivatives(geometry._h_pp, qc, 3))  # (3, N)
+    w = meas.omega_rad_s[sl].T
+    o0, o1, o2 = _rotation_terms(meas, sl) if omega is None else omega
+    w_h1 = _cross_rows(w, h1)
+    d = -(o0 * h[0] + o1 * h[1] + o2 * h[2] + 2 * w_h1 * qd + h2 * qd**2 + h1 * qdd)
+    dq = -(o0 * h1[0] + o1 * h1[1] + o2 * h1[2] + 2 * _cross_rows(w, h2) * qd + h3 * qd**2 + h2 * qdd)
+    dqd = -(2 * w_h1 + 2 * h2 * qd)
     dqdd = -h1
-    return d, dq, dqd, dqdd
+    return d.T, dq.T, dqd.T, dqdd.T
 
 
 def fit_knee_angle(geometry: KneeGeometry, meas: ShankMeasurement, dt: float, *,
@@ -451,7 +482,6 @@ def fit_knee_angle(geometry: KneeGeometry, meas: ShankMeasurement, dt: float, *,
     sl = slice(1, n - 1)
     m = meas.relative_m_s2[sl]
     w_meas = np.where(ok, 1.0 / accel_sigma_m_s2, 0.0)
-    prior = _second_difference(n) / dt**2 / qdd_sigma_rad_s2
     anchor = np.zeros(n, bool) if anchor is None else np.asarray(anchor, bool)
     ai = np.flatnonzero(anchor)
     if q0 is None:
@@ -460,36 +490,42 @@ def fit_knee_angle(geometry: KneeGeometry, meas: ShankMeasurement, dt: float, *,
     else:
         q = np.asarray(q0, dtype=float).copy()
 
+    omega = _rotation_terms(meas, sl)  # independent of q: once per fit
+    ps = 1.0 / dt**2 / qdd_sigma_rad_s2
+
     def residual(qv):
         qd = (qv[2:] - qv[:-2]) / (2 * dt)
         qdd = (qv[2:] - 2 * qv[1:-1] + qv[:-2]) / dt**2
-        d, dq, dqd, dqdd = _model_acceleration(geometry, meas, qv[1:-1], qd, qdd, sl)
+        d, dq, dqd, dqdd = _model_acceleration(geometry, meas, qv[1:-1], qd, qdd, sl, omega)
         r1 = (w_meas[:, None] * (d - m)).ravel()
-        r = np.concatenate([r1, prior @ qv, (qv[ai] - geometry.default_rad) / anchor_sigma_rad])
+        # the prior's residuals D2 q / dt^2 / sq, the products a sparse second-difference
+        # matrix would form, in its order (without its per-call overhead)
+        prior = ps * qv[:-2] + (-2.0 * ps) * qv[1:-1] + ps * qv[2:]
+        r = np.concatenate([r1, prior, (qv[ai] - geometry.default_rad) / anchor_sigma_rad])
         return r, (dq, dqd, dqdd)
 
     # The normal equations are pentadiagonal (each residual touches q[k-1..k+1]): they are
     # accumulated and solved in banded form (O(n)), the same matrices as J^T J of the stacked
     # sparse Jacobian.
-    ps = 1.0 / dt**2 / qdd_sigma_rad_s2
     base_band = np.zeros((3, n))
     for a, b, v in ((0, 0, 1.0), (1, 1, 4.0), (2, 2, 1.0), (0, 1, -2.0), (1, 2, -2.0), (0, 2, 1.0)):
         _band_add(base_band, a, b, np.full(n - 2, v * ps**2))
     base_band[2, ai] += 1.0 / anchor_sigma_rad**2
 
     def normal_equations(parts, r):
-        dq, dqd, dqdd = parts
-        c = (w_meas[:, None] * (-dqd / (2 * dt) + dqdd / dt**2), w_meas[:, None] * (dq - 2 * dqdd / dt**2),
-             w_meas[:, None] * (dqd / (2 * dt) + dqdd / dt**2))
+        # component-major, (3, N): the partials are views of such arrays (_model_acceleration)
+        dq, dqd, dqdd = (v.T for v in parts)
+        c = (w_meas * (-dqd / (2 * dt) + dqdd / dt**2), w_meas * (dq - 2 * dqdd / dt**2),
+             w_meas * (dqd / (2 * dt) + dqdd / dt**2))
         band = base_band.copy()
         for a in range(3):
             for b in range(a, 3):
-                _band_add(band, a, b, np.einsum("ij,ij->i", c[a], c[b]))
-        r1 = r[: 3 * (n - 2)].reshape(-1, 3)
+                _band_add(band, a, b, np.einsum("ji,ji->i", c[a], c[b]))
+        r1 = r[: 3 * (n - 2)].reshape(-1, 3).T
         rp = r[3 * (n - 2): 3 * (n - 2) + n - 2]
         g = np.zeros(n)
         for a, pa in enumerate((1.0, -2.0, 1.0)):
-            g[a:n - 2 + a] += np.einsum("ij,ij->i", c[a], r1) + pa * ps * rp
+            g[a:n - 2 + a] += np.einsum("ji,ji->i", c[a], r1) + pa * ps * rp
         g[ai] += r[3 * (n - 2) + n - 2:] / anchor_sigma_rad
         return band, g
 
@@ -558,4 +594,13 @@ def thigh_orientation(geometry: KneeGeometry, shank_rot: Rotation, q: np.ndarray
     Rotation
         Femur orientations in ground.
     """
-    return shank_rot * geometry.tibia_in_femur(q).inv()
+    # R_tibia R_FT^T as one quaternion product in numpy (scipy's composition of stacks costs
+    # ~30x more at 10^4 samples); scalar-last, as scipy stores them
+    p = shank_rot.as_quat()
+    c = geometry.tibia_in_femur(q).as_quat()
+    c[:, :3] *= -1.0  # the inverse of a unit quaternion: its conjugate
+    pv, cv = p[:, :3], c[:, :3]
+    out = np.empty_like(p)
+    out[:, 3] = p[:, 3] * c[:, 3] - np.einsum("ti,ti->t", pv, cv)
+    out[:, :3] = p[:, 3, None] * cv + c[:, 3, None] * pv + _cross(pv, cv)
+    return Rotation.from_quat(out)

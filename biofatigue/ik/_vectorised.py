@@ -36,7 +36,11 @@ to rounding): a frame whose proposed step already meets the tolerance gets its r
 (its Jacobian at the new point would never be used); partial velocities are computed only for
 the coordinates being solved; in the joint-by-joint start, the rotations of the bodies above
 the joints being solved are computed once; systems of more than three unknowns are solved by
-LAPACK.
+LAPACK. The residuals are taken in each sensor's body frame (``R_GB^T R_GO R_BS^T``: the same
+angles, cost and normal equations as in the sensor frame, one constant product fewer per
+sensor), their 3x3 products frame-last (einsum over contiguous frames instead of numpy's
+batched matmul over (T, 3, 3) stacks), and the residuals of the last accepted step are the
+reported ones (no evaluation after the loop).
 """
 
 from __future__ import annotations
@@ -54,34 +58,45 @@ _TOL_RAD = 1e-5  # the step that reaches it leaves ~1e-10 rad (quadratic converg
 _MAX_ITER = 60
 
 
-def _cross_columns(phi: np.ndarray, m: np.ndarray) -> np.ndarray:
-    """``[phi]x m``: phi (N, 3) crossed with each column of m (N, 3, k), elementwise (a batched
-    3x3 product costs several times more)."""
-    p0, p1, p2 = phi[:, 0, None], phi[:, 1, None], phi[:, 2, None]
-    m0, m1, m2 = m[:, 0], m[:, 1], m[:, 2]
-    return np.stack([p1 * m2 - p2 * m1, p2 * m0 - p0 * m2, p0 * m1 - p1 * m0], axis=1)
-
-
-def _left_jacobian_inverse_times(phi: np.ndarray, m: np.ndarray) -> np.ndarray:
-    """``J_l^-1(phi) m``: the inverse left Jacobian of SO(3) at rotation vectors ``phi`` (N, 3),
-    ``I - [phi]x / 2 + c(theta) [phi]x^2``, applied to m (N, 3, k)."""
-    th = np.linalg.norm(phi, axis=-1)
+def _left_jacobian_inverse(phi: np.ndarray, scale: float = 1.0) -> np.ndarray:
+    """``scale * J_l^-1(phi)`` frame-last, (3, 3, N): the inverse left Jacobian of SO(3) at
+    rotation vectors ``phi`` (N, 3), ``I - [phi]x / 2 + c(theta) [phi]x^2``, written entry by
+    entry through ``[phi]x^2 = phi phi^T - theta^2 I`` (applying ``[phi]x`` twice to a matrix
+    costs ~4x more)."""
+    th2 = np.einsum("ti,ti->t", phi, phi)
+    th = np.sqrt(th2)
     small = th < 1e-6
     ths = np.where(small, 1.0, th)
     coef = np.where(small, 1.0 / 12.0, 1.0 / ths**2 - (1 + np.cos(ths)) / (2 * ths * np.sin(ths)))
-    km = _cross_columns(phi, m)
-    return m - 0.5 * km + coef[:, None, None] * _cross_columns(phi, km)
+    cs = scale * coef
+    p0, p1, p2 = phi[:, 0], phi[:, 1], phi[:, 2]
+    h0, h1, h2 = 0.5 * scale * p0, 0.5 * scale * p1, 0.5 * scale * p2
+    d = scale - cs * th2
+    c01, c02, c12 = cs * p0 * p1, cs * p0 * p2, cs * p1 * p2
+    out = np.empty((3, 3, len(phi)))
+    out[0, 0] = d + cs * p0 * p0
+    out[1, 1] = d + cs * p1 * p1
+    out[2, 2] = d + cs * p2 * p2
+    out[0, 1] = c01 + h2
+    out[1, 0] = c01 - h2
+    out[0, 2] = c02 - h1
+    out[2, 0] = c02 + h1
+    out[1, 2] = c12 + h0
+    out[2, 1] = c12 - h0
+    return out
 
 
 def _log(r: np.ndarray) -> np.ndarray:
     """Rotation vectors (N, 3) of rotation matrices (N, 3, 3) (faster than scipy for the small
-    angles of IK residuals; scipy's robust formula for angles near pi)."""
+    angles of IK residuals; scipy's robust formula for angles near pi). Computed component-major
+    and returned as an (N, 3) view of a (3, N) array (an (N, 3) array times an (N, 1) factor runs
+    numpy's loops three values at a time, several times slower)."""
     tr = r[:, 0, 0] + r[:, 1, 1] + r[:, 2, 2]
     th = np.arccos(np.clip((tr - 1.0) / 2.0, -1.0, 1.0))
-    v = np.stack([r[:, 2, 1] - r[:, 1, 2], r[:, 0, 2] - r[:, 2, 0], r[:, 1, 0] - r[:, 0, 1]], axis=1)
+    v = np.stack([r[:, 2, 1] - r[:, 1, 2], r[:, 0, 2] - r[:, 2, 0], r[:, 1, 0] - r[:, 0, 1]])
     small = th < 1e-4
     k = np.where(small, 0.5 + th**2 / 12.0, th / (2.0 * np.sin(np.where(small, 1.0, th))))
-    out = k[:, None] * v
+    out = (k * v).T
     big = th > 2.5
     if big.any():
         out[big] = Rotation.from_matrix(r[big]).as_rotvec()
@@ -208,10 +223,15 @@ class VectorisedIK:
                     break
         return list(dict.fromkeys(out))
 
-    def _residuals(self, q: np.ndarray, r_go: np.ndarray, sensors: list[int], free: list[int],
+    def _residuals(self, q: np.ndarray, r_gob: np.ndarray, sensors: list[int], free: list[int],
                    jacobian: bool = True, known: dict[str, np.ndarray] | None = None):
-        """Weighted residuals (T, 3k) and Jacobian (T, 3k, n) of the given sensors; ``known``:
-        rotations of bodies that ``free`` does not move (see :meth:`_fixed_bodies`)."""
+        """Weighted residuals (T, 3k) and Jacobian (T, 3k, n) of the given sensors; ``r_gob``:
+        the body orientations the observations imply (see :meth:`solve`); ``known``: rotations
+        of bodies that ``free`` does not move (see :meth:`_fixed_bodies`).
+
+        Each residual is the rotation vector of ``R_GB^T R_GOB`` in the body frame: the sensor
+        frame's ``R_GS^T R_GO`` turned by the constant ``R_BS`` (same angle, the same cost and
+        normal equations), which saves a product with ``R_BS`` per sensor and evaluation."""
         kin = self.kin
         bodies = list(dict.fromkeys(self.sensors[i].body for i in sensors))
         # partial velocities of the free coordinates and of those coupled to them only
@@ -220,16 +240,21 @@ class VectorisedIK:
         T = q.shape[0]
         res = np.empty((T, 3 * len(sensors)))
         jac = np.zeros((T, 3 * len(sensors), len(free))) if jacobian else None
+        # The 3x3 products per sensor are formed frame-last, (3, 3, T): numpy's batched matmul
+        # over (T, 3, 3) stacks costs ~7x more per product than einsum over contiguous frames.
+        # The body rotations come frame-last from body_rotations (no copy below); the
+        # observations are copied once per call.
         for k, i in enumerate(sensors):
             s = self.sensors[i]
             r_gb, parts = rots[s.body] if jacobian else (rots[s.body], None)
-            r_gs = (r_gb.reshape(-1, 3) @ s.r_bs).reshape(r_gb.shape)
-            r_so = np.swapaxes(r_gs, 1, 2) @ r_go[:, i]
-            phi = _log(r_so)
+            gb = np.ascontiguousarray(r_gb.transpose(1, 2, 0))
+            gob = np.ascontiguousarray(r_gob[:, i].transpose(1, 2, 0))
+            # R_GB^T R_GOB; _log reads its entries through a (T, 3, 3) view
+            phi = _log(np.einsum("jin,jkn->ikn", gb, gob).transpose(2, 0, 1))
             sw = np.sqrt(s.weight)
             res[:, 3 * k:3 * k + 3] = sw * phi
             if jacobian:
-                a = -sw * _left_jacobian_inverse_times(phi, np.swapaxes(r_gs, 1, 2))
+                a = np.einsum("ijn,kjn->ikn", _left_jacobian_inverse(phi, -sw), gb)  # -sw J_l^-1 R_GB^T
                 cols, ws = [], []
                 for ci, w in parts.items():
                     if ci in self.dependent:  # chain rule through the coupler
@@ -240,19 +265,23 @@ class VectorisedIK:
                         cols.append(col[ci])
                         ws.append(w)
                 if cols:
-                    block = a @ np.stack(ws, axis=2)
+                    block = np.einsum("ijn,jkn->ikn", a, np.stack([w.T for w in ws], axis=1))  # (3, m, T)
                     if len(set(cols)) == len(cols):  # only sensor k writes these rows: one assignment
-                        jac[:, 3 * k:3 * k + 3, cols] = block
+                        # through one flat index per frame (~1.3x faster than a slice and a list)
+                        flat = ((3 * k + np.arange(3))[:, None] * len(free) + np.asarray(cols)).ravel()
+                        jac.reshape(T, -1)[:, flat] = block.reshape(3 * len(cols), T).T
                     else:
                         for m, cc in enumerate(cols):
-                            jac[:, 3 * k:3 * k + 3, cc] += block[:, :, m]
+                            jac[:, 3 * k:3 * k + 3, cc] += block[:, m].T
         return res, jac
 
-    def _lm(self, base: np.ndarray, r_go: np.ndarray, sensors: list[int], free: list[int],
-            max_iter: int = _MAX_ITER, tol: float = _TOL_RAD) -> tuple[np.ndarray, np.ndarray]:
-        """Levenberg-Marquardt over ``free`` for every frame; returns (q, converged)."""
+    def _lm(self, base: np.ndarray, r_gob: np.ndarray, sensors: list[int], free: list[int],
+            max_iter: int = _MAX_ITER, tol: float = _TOL_RAD
+            ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+        """Levenberg-Marquardt over ``free`` for every frame; returns (q, converged, residuals at
+        q), the residuals None when there is nothing to solve."""
         if not free or not sensors:
-            return base, np.ones(len(base), bool)
+            return base, np.ones(len(base), bool), None
         fi = [self.free.index(c) for c in free]
         lo, hi = self.lo[fi], self.hi[fi]
         x = np.clip(base[:, free], lo, hi)
@@ -266,7 +295,7 @@ class VectorisedIK:
         def residuals(q, rows, jacobian=True):
             """Residuals at ``q`` of the frames ``rows`` (None: all)."""
             known = known_all if rows is None or known_all is None else {b: r[rows] for b, r in known_all.items()}
-            return self._residuals(q, r_go if rows is None else r_go[rows], sensors, free, jacobian, known)
+            return self._residuals(q, r_gob if rows is None else r_gob[rows], sensors, free, jacobian, known)
 
         res, jac = residuals(q_start, None)
         cost = np.einsum("ti,ti->t", res, res)
@@ -316,7 +345,7 @@ class VectorisedIK:
             done[act[ok & (moved < tol)]] = True
             done[act[~ok & (lam[act] > 1e8)]] = True
         self.iterations_ = getattr(self, 'iterations_', []) + [it + 1]
-        return self._full(x, base, free), done
+        return self._full(x, base, free), done, res
 
     # -------------------------------------------------------------------------------
     def _euler_joint(self, j: JointDefinition) -> list[int] | None:
@@ -332,7 +361,7 @@ class VectorisedIK:
             return None
         return [c for _, c, _ in rot]
 
-    def _initial(self, r_go: np.ndarray, T: int) -> np.ndarray:
+    def _initial(self, r_gob: np.ndarray, T: int) -> np.ndarray:
         """Starting pose: joints solved one at a time down the tree (see the module docstring).
         Joints of one generation (both knees, both ankles) are solved in one vectorised call."""
         kin = self.kin
@@ -355,23 +384,22 @@ class VectorisedIK:
                 near = [i for i in below if d[i] == min(d.values())]
                 euler = self._euler_joint(j)
                 if euler is not None and d[near[0]] == 0:
-                    self._euler_init(q, j, max(near, key=lambda i: self.sensors[i].weight), r_go)
+                    self._euler_init(q, j, max(near, key=lambda i: self.sensors[i].weight), r_gob)
                 else:
                     lm_free += mine
                     lm_sensors += [i for i in near if i not in lm_sensors]
             if lm_free:
-                q, _ = self._lm(q, r_go, lm_sensors, lm_free, max_iter=10, tol=1e-2)
+                q, _, _ = self._lm(q, r_gob, lm_sensors, lm_free, max_iter=10, tol=1e-2)
         return q
 
-    def _euler_init(self, q: np.ndarray, j: JointDefinition, i: int, r_go: np.ndarray) -> None:
+    def _euler_init(self, q: np.ndarray, j: JointDefinition, i: int, r_gob: np.ndarray) -> None:
         """Closed-form coordinates of an Euler-type joint from sensor ``i`` on its child body."""
         kin = self.kin
         T = q.shape[0]
-        s = self.sensors[i]
         r_gp = kin.body_rotations(q, [j.parent_body])[j.parent_body] if j.parent_body != "ground" \
             else np.broadcast_to(np.eye(3), (T, 3, 3))
         r_gf = r_gp @ j.parent_offset[0]
-        r_gb = r_go[:, i] @ s.r_bs.T
+        r_gb = r_gob[:, i]
         r_fm = np.swapaxes(r_gf, 1, 2) @ r_gb @ j.child_offset[0]
         rot = [(a, c, f) for a, c, f in j.rotations if not (c < 0 and f.constant)]
         a = np.stack([ax for ax, _, _ in rot], axis=1)
@@ -397,10 +425,18 @@ class VectorisedIK:
             orientation error (deg), and whether the solve met its step tolerance.
         """
         T = r_go.shape[0]
-        q0 = self._initial(r_go, T)
-        q, done = self._lm(q0, r_go, list(range(len(self.sensors))), self.free)
+        # the body orientations each observation implies, R_GO R_BS^T: computed once, the
+        # residuals compare them with the model's body orientations
+        r_gob = np.empty_like(r_go, dtype=float)
+        for i, s in enumerate(self.sensors):
+            r_gob[:, i] = (np.ascontiguousarray(r_go[:, i]).reshape(-1, 3) @ s.r_bs.T).reshape(T, 3, 3)
+        q0 = self._initial(r_gob, T)
+        q, done, res = self._lm(q0, r_gob, list(range(len(self.sensors))), self.free)
         q = self.kin.apply_couplers(q)
-        res, _ = self._residuals(q, r_go, list(range(len(self.sensors))), self.free, jacobian=False)
+        if res is None:
+            res, _ = self._residuals(q, r_gob, list(range(len(self.sensors))), self.free, jacobian=False)
+        # else the residuals of the last accepted step are those at q: the coupled coordinates
+        # set above move no sensor (those on a sensor's path already follow their couplers)
         w = np.sqrt(np.array([s.weight for s in self.sensors]))
         ang = np.linalg.norm(res.reshape(T, -1, 3), axis=2) / np.where(w > 0, w, 1.0)
         kin = self.kin

@@ -187,7 +187,11 @@ def _transform_of(frame: Any) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _times_constant(r: np.ndarray, m: np.ndarray) -> np.ndarray:
-    """(T, 3, 3) @ (3, 3) as one BLAS call."""
+    """(T, 3, 3) @ (3, 3) as one BLAS call; for a (T, 3, 3) view of frame-last (3, 3, T) data
+    (what :meth:`JointDefinition.rotation` returns on a start) frame-last as well."""
+    fl = r.transpose(1, 2, 0)
+    if fl.flags.c_contiguous:
+        return np.einsum("ijn,jk->ikn", fl, m).transpose(2, 0, 1)
     return (r.reshape(-1, 3) @ m).reshape(r.shape)
 
 
@@ -233,11 +237,21 @@ class JointDefinition:
     rotations: list[tuple[np.ndarray, int, _Function]] = field(default_factory=list)
     translations: list[tuple[np.ndarray, int, _Function]] = field(default_factory=list)
 
-    def rotation(self, q: np.ndarray, partials: bool | Collection[int] = False):
+    def rotation(self, q: np.ndarray, partials: bool | Collection[int] = False,
+                 start: np.ndarray | None = None):
         """``R_FM`` (T, 3, 3) for coordinate array ``q`` (T, n); with ``partials`` also the
         angular velocity in F per unit rate of the joint's coordinates: ``(indices, W)`` with
         W (T, 3, m), column k for coordinate ``indices[k]``. ``partials`` may name the
-        coordinate indices wanted (the others are skipped)."""
+        coordinate indices wanted (the others are skipped).
+
+        ``start`` (T, 3, 3) or (3, 3), e.g. ``R_GF``: the product ``start @ R_FM`` is returned
+        instead, and W is expressed in start's frame (``start @ W``), both as (T, 3, 3) and
+        (T, 3, m) views of frame-last arrays. Each rotation about a unit axis then only mixes two
+        columns of the running product, which costs a fraction of building ``R_FM`` and
+        multiplying the (T, 3, 3) stacks afterwards.
+        """
+        if start is not None:
+            return self._rotation_on(q, partials, start)
         T = q.shape[0]
         r = None
         cols: list[int] = []
@@ -270,6 +284,47 @@ class JointDefinition:
         if not on:
             return r
         return r, (cols, np.stack(ws, axis=2) if ws else np.zeros((T, 3, 0)))
+
+    def _rotation_on(self, q: np.ndarray, partials: bool | Collection[int], start: np.ndarray):
+        """:meth:`rotation` with ``start``, computed frame-last: the running product is (3, 3, T),
+        so a column is three contiguous rows of T values (the strided columns of a (T, 3, 3)
+        stack cost ~10x more per element to mix)."""
+        T = q.shape[0]
+        st = np.asarray(start)
+        if st.ndim == 2:
+            r = np.repeat(st[:, :, None], T, axis=2)
+        else:  # always a copy: the columns are mixed in place
+            r = np.array(np.broadcast_to(st, (T, 3, 3)).transpose(1, 2, 0), order="C")
+        cols: list[int] = []
+        ws: list[np.ndarray] = []
+        on = partials is not None and partials is not False
+        wanted = None if isinstance(partials, bool) else partials
+        for axis, ci, fn, unit in self._active():
+            x = q[:, ci] if ci >= 0 else np.zeros(T)
+            if on and ci >= 0 and (wanted is None or ci in wanted):
+                w = r[:, unit] if unit >= 0 else np.einsum("ijn,j->in", r, axis)
+                w = w * fn.derivative(x)
+                if ci in cols:
+                    ws[cols.index(ci)] = ws[cols.index(ci)] + w
+                else:
+                    cols.append(ci)
+                    ws.append(w)
+            ang = fn.value(x)
+            c, s = np.cos(ang), np.sin(ang)
+            if unit >= 0:  # right-multiply by an elementary rotation: two columns mix
+                a, b = (unit + 1) % 3, (unit + 2) % 3
+                ra, rb = r[:, a].copy(), r[:, b]
+                r[:, a] = c * ra + s * rb
+                r[:, b] = c * rb - s * ra
+            else:  # Rodrigues: r (I + s K + (1 - c) K^2), K the axis's constant cross matrix
+                k = np.array([[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]], [-axis[1], axis[0], 0.0]])
+                rk = np.einsum("ijn,jk->ikn", r, k)
+                r = r + s * rk + (1.0 - c) * np.einsum("ijn,jk->ikn", rk, k)
+        out = r.transpose(2, 0, 1)
+        if not on:
+            return out
+        w_all = np.stack(ws, axis=1) if ws else np.zeros((3, 0, T))
+        return out, (cols, w_all.transpose(2, 0, 1))
 
     def _active(self) -> list[tuple[np.ndarray, int, _Function, int]]:
         """Rotations that can be non-zero, with the index of a unit axis (or -1)."""
@@ -600,17 +655,15 @@ class BatchKinematics:
                 r_gf = rot[j.parent_body]
             else:
                 r_gf = _times_constant(rot[j.parent_body], j.parent_offset[0])
+            # R_GM = R_GF R_FM and the partial velocities in ground, built on R_GF directly
             if partials is not False:
-                r_fm, (cols, w) = j.rotation(q, partials=partials)
+                r_gm, (cols, wg) = j.rotation(q, partials=partials, start=r_gf)
                 p = dict(part[j.parent_body])
-                if cols:
-                    wg = r_gf @ w
-                    for k, ci in enumerate(cols):
-                        p[ci] = p[ci] + wg[:, :, k] if ci in p else wg[:, :, k]
+                for k, ci in enumerate(cols):
+                    p[ci] = p[ci] + wg[:, :, k] if ci in p else wg[:, :, k]
                 part[j.child_body] = p
             else:
-                r_fm = j.rotation(q)
-            r_gm = r_gf @ r_fm
+                r_gm = j.rotation(q, start=r_gf)
             rot[j.child_body] = (r_gm if _is_identity(j.child_offset[0])
                                  else _times_constant(r_gm, j.child_offset[0].T))
         if partials is not False:

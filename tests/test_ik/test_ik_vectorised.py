@@ -201,6 +201,7 @@ def test_jacobian_shortcuts_match_the_full_evaluation(duo_case):
     kin = solver.kin
     q_obs = cal.orientations_.quaternions[::7]
     r_go = Rotation.from_quat(q_obs.reshape(-1, 4), scalar_first=True).as_matrix().reshape(len(q_obs), -1, 3, 3)
+    r_go = r_go @ np.stack([s.r_bs.T for s in solver.sensors])  # the body orientations they imply
     rng = np.random.default_rng(0)
     q = np.tile(kin.default_values, (len(r_go), 1))
     q[:, solver.free] += rng.normal(scale=0.2, size=(len(r_go), len(solver.free)))
@@ -217,3 +218,117 @@ def test_jacobian_shortcuts_match_the_full_evaluation(duo_case):
     res_k, jac_k = solver._residuals(q, r_go, shanks, knees, known=known)
     np.testing.assert_array_equal(res_k, res)
     np.testing.assert_array_equal(jac_k, jac)
+
+
+def _solver_and_poses(duo_case, every=11, seed=0):
+    from scipy.spatial.transform import Rotation
+
+    from biofatigue._opensim import opensim
+    from biofatigue.ik._vectorised import VectorisedIK
+    from biofatigue.model import offset_frames
+
+    rec, cal = duo_case
+    model = opensim().Model(cal.model_)
+    model.finalizeConnections()
+    labels = list(cal.orientations_.labels)
+    solver = VectorisedIK(model, labels, offset_frames(model), {lab: 1.0 for lab in labels})
+    q_obs = cal.orientations_.quaternions[::every]
+    r_go = Rotation.from_quat(q_obs.reshape(-1, 4), scalar_first=True).as_matrix().reshape(len(q_obs), -1, 3, 3)
+    rng = np.random.default_rng(seed)
+    q = np.tile(solver.kin.default_values, (len(r_go), 1))
+    q[:, solver.free] += rng.normal(scale=0.2, size=(len(r_go), len(solver.free)))
+    return solver, solver.kin.apply_couplers(q), r_go, labels
+
+
+def test_joint_rotation_built_on_a_start_is_the_product(duo_case):
+    """``JointDefinition.rotation(start=S)`` (what body_rotations uses: rotations mixed into the
+    parent's columns) gives ``S @ R_FM`` and the partial velocities ``S @ W`` of every joint."""
+    from scipy.spatial.transform import Rotation
+
+    solver, q, _, _ = _solver_and_poses(duo_case)
+    start = Rotation.random(len(q), random_state=5).as_matrix()
+    for j in solver.kin.joints:
+        r, (cols, w) = j.rotation(q, partials=True)
+        r_s, (cols_s, w_s) = j.rotation(q, partials=True, start=start)
+        assert cols_s == cols, j.name
+        np.testing.assert_allclose(r_s, start @ r, rtol=0, atol=1e-14, err_msg=j.name)
+        np.testing.assert_allclose(w_s, start @ w, rtol=0, atol=1e-13, err_msg=j.name)
+        np.testing.assert_allclose(j.rotation(q, start=j.parent_offset[0]), j.parent_offset[0] @ r,
+                                   rtol=0, atol=1e-14, err_msg=j.name)
+
+
+def test_residuals_and_jacobian_against_sensor_angles_and_finite_differences(duo_case):
+    """The LM residuals (rotation vectors in the body frame) have the length of each sensor's
+    orientation error computed by scipy, and their Jacobian (frame-last products, the inverse
+    left Jacobian written entry by entry) matches central differences."""
+    from scipy.spatial.transform import Rotation
+
+    solver, q, r_go, labels = _solver_and_poses(duo_case, every=97)
+    r_gob = r_go @ np.stack([s.r_bs.T for s in solver.sensors])
+    sensors = list(range(len(labels)))
+    res, jac = solver._residuals(q, r_gob, sensors, solver.free)
+    rots = solver.kin.body_rotations(q, [s.body for s in solver.sensors])
+    for k, s in enumerate(solver.sensors):
+        err = Rotation.from_matrix(np.swapaxes(rots[s.body] @ s.r_bs, 1, 2) @ r_go[:, k]).magnitude()
+        np.testing.assert_allclose(np.linalg.norm(res[:, 3 * k:3 * k + 3], axis=1), err, rtol=0, atol=1e-12)
+    h = 1e-6
+    for m, c in enumerate(solver.free):
+        dq = np.zeros_like(q)
+        dq[:, c] = h
+        plus, _ = solver._residuals(solver._full((q + dq)[:, solver.free], q, solver.free), r_gob, sensors,
+                                    solver.free, jacobian=False)
+        minus, _ = solver._residuals(solver._full((q - dq)[:, solver.free], q, solver.free), r_gob, sensors,
+                                     solver.free, jacobian=False)
+        np.testing.assert_allclose(jac[:, :, m], (plus - minus) / (2 * h), rtol=0, atol=1e-7,
+                                   err_msg=solver.kin.coordinate_names[c])
+
+
+def test_left_jacobian_inverse_is_the_series_form():
+    from biofatigue.ik._vectorised import _left_jacobian_inverse
+
+    rng = np.random.default_rng(1)
+    phi = np.concatenate([rng.normal(scale=0.5, size=(50, 3)), rng.normal(scale=1e-8, size=(5, 3))])
+    th = np.linalg.norm(phi, axis=1)
+    k = np.zeros((len(phi), 3, 3))
+    k[:, 0, 1], k[:, 0, 2], k[:, 1, 2] = -phi[:, 2], phi[:, 1], -phi[:, 0]
+    k -= np.swapaxes(k, 1, 2)
+    c = np.where(th < 1e-6, 1 / 12, 1 / np.maximum(th, 1e-300) ** 2
+                 - (1 + np.cos(th)) / (2 * np.maximum(th, 1e-300) * np.sin(np.maximum(th, 1e-300))))
+    series = np.eye(3) - 0.5 * k + c[:, None, None] * (k @ k)
+    np.testing.assert_allclose(_left_jacobian_inverse(phi, -2.0).transpose(2, 0, 1), -2.0 * series,
+                               rtol=0, atol=1e-14)
+
+
+def test_thighless_helpers_match_their_plain_forms():
+    """The knee fit's rotation terms (``Omega``, built once per fit) and the thigh orientation by
+    a numpy quaternion product give the cross-product and scipy forms."""
+    from scipy.interpolate import make_interp_spline
+    from scipy.spatial.transform import Rotation
+
+    from biofatigue.ik._thighless import (KneeGeometry, ShankMeasurement, _cross, _model_acceleration,
+                                          _ppoly, thigh_orientation)
+
+    rng = np.random.default_rng(2)
+    grid = np.linspace(-0.3, 2.4, 60)
+    h_tab = np.stack([0.02 * np.sin(grid), -0.4 + 0.01 * grid ** 2, 0.003 * np.cos(grid)], axis=1)
+    spline = make_interp_spline(grid, h_tab, k=5)
+    geo = KneeGeometry("r", "knee_angle_r", 0.0, (0.0, 2.1), np.zeros(3), "femur_r", "tibia_r", "pelvis",
+                       spline, make_interp_spline(grid, 0.3 * np.stack([grid, 0.1 * grid, -0.05 * grid], 1), k=3),
+                       _ppoly(spline))
+    n = 40
+    meas = ShankMeasurement(rng.normal(size=(n, 3)), rng.normal(size=(n, 3)) * 10, rng.normal(size=(n, 3)))
+    q, qd, qdd = rng.uniform(0.1, 1.5, n - 2), rng.normal(size=n - 2), rng.normal(size=n - 2) * 10
+    sl = slice(1, n - 1)
+    d, dq, _, _ = _model_acceleration(geo, meas, q, qd, qdd, sl)
+    w, a = meas.omega_rad_s[sl], meas.alpha_rad_s2[sl]
+    h, h1, h2, h3 = (spline(q, j) for j in range(4))
+    qd_, qdd_ = qd[:, None], qdd[:, None]
+    d_ref = -(_cross(a, h) + _cross(w, _cross(w, h)) + 2 * _cross(w, h1) * qd_ + h2 * qd_ ** 2 + h1 * qdd_)
+    dq_ref = -(_cross(a, h1) + _cross(w, _cross(w, h1)) + 2 * _cross(w, h2) * qd_ + h3 * qd_ ** 2 + h2 * qdd_)
+    np.testing.assert_allclose(d, d_ref, rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(dq, dq_ref, rtol=1e-10, atol=1e-12)
+    shank = Rotation.random(n, random_state=3)
+    knee = rng.uniform(0.0, 2.0, n)
+    femur = thigh_orientation(geo, shank, knee)
+    ref = shank * geo.tibia_in_femur(knee).inv()
+    np.testing.assert_allclose((femur.inv() * ref).magnitude(), 0.0, atol=1e-12)
