@@ -204,6 +204,15 @@ def _vec(v: Any) -> np.ndarray:
     return np.array([v.get(0), v.get(1), v.get(2)], dtype=float)
 
 
+def _add_partial(cols: list[int], ws: list[np.ndarray], ci: int, w: np.ndarray) -> None:
+    """Add ``w`` to coordinate ``ci``'s partial velocity (a coordinate may drive several axes)."""
+    if ci in cols:
+        ws[cols.index(ci)] = ws[cols.index(ci)] + w
+    else:
+        cols.append(ci)
+        ws.append(w)
+
+
 # ------------------------------------------------------------------------------- joints
 @dataclass
 class JointDefinition:
@@ -262,12 +271,7 @@ class JointDefinition:
             x = q[:, ci] if ci >= 0 else np.zeros(T)
             if on and ci >= 0 and (wanted is None or ci in wanted):
                 w = (r[:, :, unit] if unit >= 0 else r @ axis) if r is not None else np.broadcast_to(axis, (T, 3))
-                w = w * fn.derivative(x)[:, None]
-                if ci in cols:
-                    ws[cols.index(ci)] = ws[cols.index(ci)] + w
-                else:
-                    cols.append(ci)
-                    ws.append(w)
+                _add_partial(cols, ws, ci, w * fn.derivative(x)[:, None])
             ang = fn.value(x)
             if r is None:
                 r = _unit_rotation(unit, ang) if unit >= 0 else axis_rotation(axis, ang)
@@ -303,12 +307,7 @@ class JointDefinition:
             x = q[:, ci] if ci >= 0 else np.zeros(T)
             if on and ci >= 0 and (wanted is None or ci in wanted):
                 w = r[:, unit] if unit >= 0 else np.einsum("ijn,j->in", r, axis)
-                w = w * fn.derivative(x)
-                if ci in cols:
-                    ws[cols.index(ci)] = ws[cols.index(ci)] + w
-                else:
-                    cols.append(ci)
-                    ws.append(w)
+                _add_partial(cols, ws, ci, w * fn.derivative(x))
             ang = fn.value(x)
             c, s = np.cos(ang), np.sin(ang)
             if unit >= 0:  # right-multiply by an elementary rotation: two columns mix

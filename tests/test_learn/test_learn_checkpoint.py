@@ -93,11 +93,15 @@ def test_round_trip_hash_and_config_mismatch(tiny_run, tiny_cfg):
 
 def test_cvae_checkpoint_from_before_profile_kind_still_loads(tiny_run, tiny_cfg):
     """A CVAE saved before ``profile_kind`` existed was a ratio-profile CVAE: it loads as one."""
+    import dataclasses
+
     import numpy as np
 
     from biofatigue.learn import load_run
 
-    folder = train_models(tiny_run, tiny_cfg(cvae=1), "cvae")["cvae"]
+    cfg = tiny_cfg(cvae=1)
+    ratio = dataclasses.replace(cfg, cvae=dataclasses.replace(cfg.cvae, profile_kind="ratio"))
+    folder = train_models(tiny_run, ratio, "cvae")["cvae"]
     st = load_run(tiny_run)
     before = load_model(folder).generate(st.t[:2], 0, mean=True)
     _rewrite_config(folder, lambda c: c["architecture"].pop("profile_kind"))

@@ -91,7 +91,11 @@ def test_cvae_decoder_conditioning_mechanics_and_diagnostics(trained):
     prof = cvae.fatigue_profile("sub_02")
     assert prof.shape == (st.t.shape[1], st.t.shape[2]) and list(prof.columns) == list(st.t_columns)
     assert prof.index[0] == 0.0 and prof.index[-1] == 100.0
-    assert np.isfinite(prof.to_numpy()).all() and (prof.to_numpy() >= 0).all()  # ratios
+    assert np.isfinite(prof.to_numpy()).all()
+    if cvae.net.profile_kind == "ratio":  # ratios of torque magnitudes
+        assert (prof.to_numpy() >= 0).all()
+    else:  # torques added, in N m: the label's own shrunk mean fatigued-minus-control difference to start
+        assert cvae.net.profile_kind == "offset"
     assert not np.allclose(prof.to_numpy(), cvae.fatigue_profile("sub_03").to_numpy())
 
 
