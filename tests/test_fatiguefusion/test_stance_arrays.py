@@ -35,6 +35,10 @@ def _stances(seed: int, n: int = 7, g: int = 300) -> StanceBatch:
     return StanceBatch(q, np.zeros_like(q), foot, spans, heading, np.full(n, 0.6))
 
 
+# the whole-array steps give the per-stance code's numbers to the bit on x86-64; compared
+# to 1e-12 so that another platform's floating-point order does not fail them
+
+
 def _change_per_stance(batch, chain, cfg):
     ref = chain["q_nf_hat"] if cfg.mode == "residual" else batch.q
     delta_c = chain["q_f"] - ref
@@ -72,8 +76,8 @@ def test_stance_change_and_output_equal_the_per_stance_turns(seed, mode):
     chain = {"q_f": batch.q + rng.normal(size=batch.q.shape), "q_nf_hat": batch.q + 0.1 * rng.normal(size=batch.q.shape)}
     cfg = SynthesisConfig(profiles=(("sub_02", 1.0),), mode=mode)
     delta = ff.stance_change(batch, chain, cfg)
-    np.testing.assert_array_equal(delta, _change_per_stance(batch, chain, cfg))
-    np.testing.assert_array_equal(ff.stance_output(batch, delta), _output_per_stance(batch, delta))
+    np.testing.assert_allclose(delta, _change_per_stance(batch, chain, cfg), rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(ff.stance_output(batch, delta), _output_per_stance(batch, delta), rtol=1e-12, atol=1e-12)
 
 
 def test_interp_columns_is_numpy_interp_per_column():
@@ -88,7 +92,7 @@ def test_interp_columns_is_numpy_interp_per_column():
             x = np.concatenate([rng.uniform(xp[0] - 1.0, xp[-1] + 1.0, 80), xp])
         fp = rng.normal(size=(n, c)) * 10.0 ** rng.integers(-3, 4)
         ref = np.column_stack([np.interp(x, xp, fp[:, j]) for j in range(c)])
-        np.testing.assert_array_equal(asm.interp_columns(x, xp, fp), ref)
+        np.testing.assert_allclose(asm.interp_columns(x, xp, fp), ref, rtol=1e-12, atol=1e-12)
 
 
 def test_stance_grids_and_gap_filling_are_numpy_interp():
@@ -97,10 +101,10 @@ def test_stance_grids_and_gap_filling_are_numpy_interp():
         v = rng.normal(size=(n, 3))
         pos = grid_positions(n, 300) if n <= 300 else np.arange(n) * 300 / n
         ref = np.column_stack([np.interp(np.arange(300), pos, v[:, j]) for j in range(3)])
-        np.testing.assert_array_equal(asm.to_stance_grid(v, 300), ref)
+        np.testing.assert_allclose(asm.to_stance_grid(v, 300), ref, rtol=1e-12, atol=1e-12)
     g = rng.normal(size=(300, 2))
     ref = np.column_stack([np.interp(np.arange(450) * 300 / 450, np.arange(300), g[:, j]) for j in range(2)])
-    np.testing.assert_array_equal(asm.at_stance_frames(g, 450), ref)
+    np.testing.assert_allclose(asm.at_stance_frames(g, 450), ref, rtol=1e-12, atol=1e-12)
     values = rng.normal(size=(200, 3))
     values[[0, 1, 50, 51, 52, 120, 199]] = np.nan
     covered = np.isfinite(values).all(axis=1)
@@ -108,4 +112,4 @@ def test_stance_grids_and_gap_filling_are_numpy_interp():
     ref = values.copy()
     for j in range(3):
         ref[~covered, j] = np.interp(frames[~covered], idx, values[idx, j])
-    np.testing.assert_array_equal(asm.fill_gaps(values, 100.0, fade_s=None), ref)
+    np.testing.assert_allclose(asm.fill_gaps(values, 100.0, fade_s=None), ref, rtol=1e-12, atol=1e-12)

@@ -212,4 +212,4 @@ def test_cubic_frames_are_scipys_not_a_knot_spline(n):
     ref[:, 1] = (ref[:, 1] + 180.0) % 360.0 - 180.0
     exact = tau == np.round(tau)
     ref[exact] = x[tau[exact].astype(int)]
-    np.testing.assert_array_equal(got, ref)
+    np.testing.assert_allclose(got, ref, rtol=1e-12, atol=1e-12)  # to the bit on x86-64
