@@ -43,13 +43,15 @@ def main() -> None:
     ap.add_argument("--minutes", type=float, default=1.0)
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--profile", default="sub_02")
+    ap.add_argument("--threads", type=int, default=1,
+                    help="torch CPU threads (1: the figure per core; `biofatigue synthesize` uses torch's default)")
     args = ap.parse_args()
 
     import torch
 
     from biofatigue.fatiguefusion import FatigueFusion, SynthesisConfig, load_source, source_model
 
-    torch.set_num_threads(1)
+    torch.set_num_threads(args.threads)
     with tempfile.TemporaryDirectory() as tmp:
         t = time.perf_counter()
         source = args.source or str(_walk(args.minutes, Path(tmp)))
