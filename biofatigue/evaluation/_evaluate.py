@@ -50,7 +50,7 @@ import logging
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 import pandas as pd
@@ -160,6 +160,18 @@ def true_stances(motion: Path, strides: Path, frames_per_stance: int) -> np.ndar
 # ------------------------------------------------------------------------------------------
 # the chain on one source subject, cached
 
+class _Job(NamedTuple):
+    """One synthesis of A's held-out stances: profile label (None: A's own torques), z seed,
+    fatigue intensity, FusionAE on, tempo ratio, the CVAE decoder's correction on."""
+
+    label: str | None
+    seed: int
+    fi: float
+    ae: bool
+    ratio: float
+    correction: bool = True
+
+
 class _Subject:
     """One source subject A: its control trial, the held-out stances, the chain's parts.
 
@@ -178,8 +190,8 @@ class _Subject:
         self.rows = np.asarray(rows, dtype=int)
         self.sub = _subset(self.batch, self.rows)
         self.t_nf = ff.inverse_dynamics(self.batch, self.src)
-        self._t_f: dict[tuple[str, int], np.ndarray] = {}
-        self._rc: dict[tuple[str | None, float], np.ndarray] = {}
+        self._t_f: dict[tuple[str, int | None, bool], np.ndarray] = {}
+        self._rc: dict[tuple[str | None, float, bool], np.ndarray] = {}
         self._own: dict[bool, np.ndarray] = {}
 
     @property
@@ -200,13 +212,15 @@ class _Subject:
             self._t_f[key] = self.ff.fatigue_features(t_nf, cfg)[0]
         return self._t_f[key]
 
-    def prepare(self, jobs: list[tuple]) -> None:
-        """Integrate the 3CC-lambda for every (label, FI > 0, correction) not done yet, per FI at
-        once (its load is the decoder's mean, as in the chain: the same for every seed)."""
+    def prepare(self, jobs: list[_Job]) -> None:
+        """Integrate the 3CC-lambda for every job's (label, FI > 0, correction)."""
+        self._integrate({(j.label, j.fi, j.correction) for j in jobs if j.fi > 0})
+
+    def _integrate(self, keys: set[tuple[str | None, float, bool]]) -> None:
+        """RC_d for every (label, FI, correction) not done yet, per FI at once (its load is the
+        decoder's mean, as in the chain: the same for every seed)."""
         cfg = SynthesisConfig(profiles=(("source", 1.0),))
-        todo = sorted({(j[0], j[2], _correction(j)) for j in jobs
-                       if j[2] > 0 and (j[0], j[2], _correction(j)) not in self._rc},
-                      key=lambda j: (j[1], j[0] or "", j[2]))
+        todo = sorted((k for k in keys if k not in self._rc), key=lambda k: (k[1], k[0] or "", k[2]))
         for fi in sorted({j[1] for j in todo}):
             keys = [j for j in todo if j[1] == fi]
             curves = self.ff.capacity_curves([self.t_f(lab, None, corr) for lab, _, corr in keys], self.batch,
@@ -218,7 +232,7 @@ class _Subject:
         """T_f+ on the held-out stances: T_f, times RC_d where FI > 0."""
         t = self.t_f(label, seed, correction)
         if fi > 0:
-            self.prepare([(label, seed, fi, True, 1.0, correction)])
+            self._integrate({(label, fi, correction)})
             t = t * self._rc[(label, fi, correction)]
         return t
 
@@ -229,27 +243,21 @@ class _Subject:
             self._own[use_ae] = self.ff.forward_dynamics(t, self.sub.duration_s, self.src)
         return self._own[use_ae]
 
-    def run(self, jobs: list[tuple]) -> list[dict[str, np.ndarray]]:
-        """Held-out stances (n, G, 18) in both modes for each (label, seed, FI, AE, tempo ratio[,
-        CVAE correction, default True])."""
+    def run(self, jobs: list[_Job]) -> list[dict[str, np.ndarray]]:
+        """Held-out stances (n, G, 18) in both modes for each job."""
         self.prepare(jobs)
         n = len(self.rows)
-        t = np.concatenate([self.torques(j[0], j[1], j[2], _correction(j)) for j in jobs])
-        with_ae = np.repeat(np.array([j[3] for j in jobs]), n)
+        t = np.concatenate([self.torques(j.label, j.seed, j.fi, j.correction) for j in jobs])
+        with_ae = np.repeat(np.array([j.ae for j in jobs]), n)
         if with_ae.any():  # the FusionAE (one input: its reconstruction) on every job that has it
             t[with_ae] = self.ff.fuse([t[with_ae]], np.ones(1), True)
-        d = np.concatenate([self.sub.duration_s * j[4] for j in jobs])
+        d = np.concatenate([self.sub.duration_s * j.ratio for j in jobs])
         q_f = self.ff.forward_dynamics(t, d, self.src)
         out = []
-        for k, (_, _, _, ae, *_) in enumerate(jobs):
+        for k, j in enumerate(jobs):
             q = q_f[k * n:(k + 1) * n]
-            out.append({"paper": q, "residual": self.sub.q + q - self.own(ae)})
+            out.append({"paper": q, "residual": self.sub.q + q - self.own(j.ae)})
         return out
-
-
-def _correction(job: tuple) -> bool:
-    """A job's CVAE correction switch (its 6th item; True when absent)."""
-    return bool(job[5]) if len(job) > 5 else True
 
 
 def _subset(batch: StanceBatch, rows: np.ndarray) -> StanceBatch:
@@ -376,12 +384,12 @@ def evaluate(run_dir: str | Path, truth_root: str | Path | None = None, out_dir:
                 label = a if fsf == "A" else b
                 ratio = (med_f[a] if ftf == "A" else med_f[b]) / med_c[a]
                 for seed in cfg.seeds:
-                    jobs.append((label, seed, fi, True, ratio))
+                    jobs.append(_Job(label, seed, fi, True, ratio))
                     keys.append((b, num, fsf, ftf, fi, label, seed))
                 # the label's profile alone (no decoder correction: z plays no part, one seed)
-                jobs.append((label, cfg.seeds[0], fi, True, ratio, False))
+                jobs.append(_Job(label, cfg.seeds[0], fi, True, ratio, correction=False))
                 keys.append((b, num, fsf, ftf, fi, label, PROFILE_ONLY))
-        jobs.append((None, 0, cfg.pinn_fi, False, 1.0))
+        jobs.append(_Job(None, 0, cfg.pinn_fi, False, 1.0))
         results = sa.run(jobs)
         pinn = results.pop()
         by_row: dict[tuple[str, str], dict[int, dict[str, np.ndarray]]] = {}
@@ -458,7 +466,7 @@ def evaluate(run_dir: str | Path, truth_root: str | Path | None = None, out_dir:
             for num, ae, cc, tempo in ABLATIONS:
                 ratio = med_f[b] / med_c[a] if tempo else 1.0
                 for s in cfg.seeds:
-                    jobs.append((b, s, ABLATION_FI if cc else 0.0, ae, ratio))
+                    jobs.append(_Job(b, s, ABLATION_FI if cc else 0.0, ae, ratio))
                     keys.append((num, ratio))
         for (num, ratio), out_q in zip(keys, sa.run(jobs)):
             for mode, q in out_q.items():
