@@ -44,7 +44,9 @@ from biofatigue.learn import (
     stances_in_model_form,
     StanceSet,
     mirror,
+    pelvis_angles,
     pelvis_rotation_matrix,
+    rotation_about_vertical,
 )
 from biofatigue.intensity import IntensityConfig, OdeConfig, simulate_many
 from biofatigue.tempo import TempoProfile, foot_rows
@@ -504,7 +506,7 @@ class FatigueFusion:
         rot = [Q_COLUMNS.index(c) for c in consts.PELVIS_ROTATIONS]
         tr = [Q_COLUMNS.index(c) for c in consts.PELVIS_TRANSLATIONS]
         d = q1 - q0
-        turn = _turns(batch.heading_rad)
+        turn = rotation_about_vertical(batch.heading_rad)
         a0 = _stance_pelvis_angles(turn, np.deg2rad(q0[..., rot]))
         a1 = _stance_pelvis_angles(turn, np.deg2rad(q1[..., rot]))
         d[..., rot] = (np.rad2deg(a1 - a0) + 180.0) % 360.0 - 180.0
@@ -678,11 +680,10 @@ class FatigueFusion:
 
 
 # -- all stances at once ----------------------------------------------------------------------
-# Mirroring and the heading turns done for every stance in one array operation: the arithmetic of
-# biofatigue.learn's per-stance functions (rotation_about_vertical, pelvis_rotation_matrix,
-# pelvis_angles, canonical_heading) applied elementwise to the (N, G, ...) stack, with each
-# stance's angles unwrapped on their own, so that the values are those of the per-stance calls
-# (tests/test_fatiguefusion compares them bit for bit).
+# Mirroring and the heading turns done for every stance in one array operation: biofatigue.learn's
+# rotation_about_vertical, pelvis_rotation_matrix and pelvis_angles on the (N, G, ...) stack (each
+# stance's angles unwrapped on their own), and canonical_heading's arithmetic, so that the values
+# are those of the per-stance calls (tests/test_fatiguefusion compares them).
 
 def _unmirrored(x: np.ndarray, mirrored: np.ndarray, columns=Q_COLUMNS) -> np.ndarray:
     """(N, G, C) stances with the mirrored ones mirrored back (a copy, float64)."""
@@ -692,24 +693,11 @@ def _unmirrored(x: np.ndarray, mirrored: np.ndarray, columns=Q_COLUMNS) -> np.nd
     return out
 
 
-def _turns(angle_rad: np.ndarray) -> np.ndarray:
-    """(N, 3, 3) :func:`biofatigue.learn.rotation_about_vertical` of each angle."""
-    c, s = np.cos(angle_rad), np.sin(angle_rad)
-    out = np.zeros((len(c), 3, 3))
-    out[:, 0, 0], out[:, 0, 2], out[:, 1, 1], out[:, 2, 0], out[:, 2, 2] = c, s, 1.0, -s, c
-    return out
-
-
 def _stance_pelvis_angles(turn: np.ndarray, angles_rad: np.ndarray) -> np.ndarray:
-    """(N, G, 3) :func:`biofatigue.learn.pelvis_angles` of
-    ``turn[n] @ pelvis_rotation_matrix(angles_rad[n])`` for every stance n (``turn`` (N, 3, 3),
-    ``angles_rad`` (N, G, 3) tilt, list, rotation in radians)."""
-    n, g = angles_rad.shape[:2]
-    r = turn[:, None] @ pelvis_rotation_matrix(angles_rad.reshape(-1, 3)).reshape(n, g, 3, 3)
-    angles = np.stack([np.arctan2(-r[..., 0, 1], r[..., 1, 1]),
-                       np.arcsin(np.clip(r[..., 2, 1], -1.0, 1.0)),
-                       np.arctan2(-r[..., 2, 0], r[..., 2, 2])], axis=-1)
-    return np.unwrap(angles, axis=1)
+    """(N, G, 3) pelvis angles of ``turn[n] @ pelvis_rotation_matrix(angles_rad[n])`` for every
+    stance n (``turn`` (N, 3, 3), ``angles_rad`` (N, G, 3) tilt, list, rotation in radians),
+    each stance unwrapped on its own."""
+    return pelvis_angles(turn[:, None] @ pelvis_rotation_matrix(angles_rad))
 
 
 def _with_heading_removed(q: np.ndarray, heading_rad: np.ndarray) -> np.ndarray:
@@ -717,7 +705,7 @@ def _with_heading_removed(q: np.ndarray, heading_rad: np.ndarray) -> np.ndarray:
     ``q[n]`` with the heading ``heading_rad[n]`` removed."""
     rot = [Q_COLUMNS.index(c) for c in consts.PELVIS_ROTATIONS]
     tr = [Q_COLUMNS.index(c) for c in consts.PELVIS_TRANSLATIONS]
-    turn = _turns(-np.asarray(heading_rad, np.float64))
+    turn = rotation_about_vertical(-np.asarray(heading_rad, np.float64))
     new_angles = _stance_pelvis_angles(turn, np.deg2rad(q[..., rot]))
     p = q[..., tr]
     new_p = (p - p[:, :1]) @ np.swapaxes(turn, 1, 2)

@@ -42,10 +42,13 @@ _AXIS = {"X": np.array([1.0, 0.0, 0.0]), "Y": np.array([0.0, 1.0, 0.0]),
          "Z": np.array([0.0, 0.0, 1.0])}
 
 
-def rotation_about_vertical(angle_rad: float) -> np.ndarray:
-    """(3, 3) rotation by ``angle_rad`` about ground Y (vertical)."""
+def rotation_about_vertical(angle_rad) -> np.ndarray:
+    """(3, 3) rotation by ``angle_rad`` about ground Y (vertical); (..., 3, 3) for an array of
+    angles."""
     c, s = np.cos(angle_rad), np.sin(angle_rad)
-    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+    out = np.zeros(np.shape(c) + (3, 3))
+    out[..., 0, 0], out[..., 0, 2], out[..., 1, 1], out[..., 2, 0], out[..., 2, 2] = c, s, 1.0, -s, c
+    return out
 
 
 def turn_ground_vectors(vectors: np.ndarray, heading_rad: float) -> np.ndarray:
@@ -55,40 +58,44 @@ def turn_ground_vectors(vectors: np.ndarray, heading_rad: float) -> np.ndarray:
 
 def pelvis_rotation_matrix(angles_rad: np.ndarray) -> np.ndarray:
     """(T, 3, 3) pelvis-to-ground rotations ``Rz(tilt) Rx(list) Ry(rotation)`` of (T, 3)
-    (tilt, list, rotation) in radians.
+    (tilt, list, rotation) in radians; (..., 3, 3) of (..., 3) (a (3,) set gives (1, 3, 3)).
 
     Written out rather than through ``scipy.spatial.transform.Rotation`` (same matrices to
     rounding, checked in the tests): called once per stance, where scipy's per-call set-up
     costs more than the arithmetic.
     """
     a = np.atleast_2d(np.asarray(angles_rad, dtype=np.float64))
-    ca, cb, cc = np.cos(a[:, 0]), np.cos(a[:, 1]), np.cos(a[:, 2])
-    sa, sb, sc = np.sin(a[:, 0]), np.sin(a[:, 1]), np.sin(a[:, 2])
-    out = np.empty((len(a), 3, 3))
-    out[:, 0, 0] = ca * cc - sa * sb * sc
-    out[:, 0, 1] = -sa * cb
-    out[:, 0, 2] = ca * sc + sa * sb * cc
-    out[:, 1, 0] = sa * cc + ca * sb * sc
-    out[:, 1, 1] = ca * cb
-    out[:, 1, 2] = sa * sc - ca * sb * cc
-    out[:, 2, 0] = -cb * sc
-    out[:, 2, 1] = sb
-    out[:, 2, 2] = cb * cc
+    ca, cb, cc = np.cos(a[..., 0]), np.cos(a[..., 1]), np.cos(a[..., 2])
+    sa, sb, sc = np.sin(a[..., 0]), np.sin(a[..., 1]), np.sin(a[..., 2])
+    out = np.empty(a.shape[:-1] + (3, 3))
+    out[..., 0, 0] = ca * cc - sa * sb * sc
+    out[..., 0, 1] = -sa * cb
+    out[..., 0, 2] = ca * sc + sa * sb * cc
+    out[..., 1, 0] = sa * cc + ca * sb * sc
+    out[..., 1, 1] = ca * cb
+    out[..., 1, 2] = sa * sc - ca * sb * cc
+    out[..., 2, 0] = -cb * sc
+    out[..., 2, 1] = sb
+    out[..., 2, 2] = cb * cc
     return out
 
 
 def pelvis_angles(rotation: np.ndarray) -> np.ndarray:
-    """(T, 3) (tilt, list, rotation) in radians of (T, 3, 3) rotations, unwrapped along T.
+    """(T, 3) (tilt, list, rotation) in radians of (T, 3, 3) rotations, unwrapped along T;
+    (..., T, 3) of (..., T, 3, 3), each sequence unwrapped along its own T (a (3, 3) rotation
+    gives (1, 3)).
 
     The inverse of :func:`pelvis_rotation_matrix` (list in [-90, 90] deg, tilt and rotation
     in (-180, 180] before unwrapping, as scipy's ``as_euler("ZXY")``); a pelvis listed by
     90 deg (gimbal lock) does not occur in walking.
     """
-    r = np.asarray(rotation, dtype=np.float64).reshape(-1, 3, 3)
-    angles = np.stack([np.arctan2(-r[:, 0, 1], r[:, 1, 1]),
-                       np.arcsin(np.clip(r[:, 2, 1], -1.0, 1.0)),
-                       np.arctan2(-r[:, 2, 0], r[:, 2, 2])], axis=1)
-    return np.unwrap(angles, axis=0)
+    r = np.asarray(rotation, dtype=np.float64)
+    if r.ndim == 2:
+        r = r[None]
+    angles = np.stack([np.arctan2(-r[..., 0, 1], r[..., 1, 1]),
+                       np.arcsin(np.clip(r[..., 2, 1], -1.0, 1.0)),
+                       np.arctan2(-r[..., 2, 0], r[..., 2, 2])], axis=-1)
+    return np.unwrap(angles, axis=-2)
 
 
 def angular_velocity_map(angles_rad: np.ndarray) -> np.ndarray:
