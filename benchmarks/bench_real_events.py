@@ -16,6 +16,12 @@ default features and its alternatives, and for TRIPOD's own published IMU rule
   (median), and after also removing a linear clock drift (intercept at the synchronised contact,
   drift, spread as median absolute deviation). Left foot: only the spread after fitting its own
   offset and drift.
+- where ``SyncInfo.csv``'s contact and every detected IC lie against the accelerometer's heel
+  impact (the largest acceleration-norm sample within 100 ms): ``sync_minus_impact_ms`` (the
+  synchronised contact: TRIPOD marks the first step's impact peak, by its prominence rule or by
+  hand) and ``ic_minus_impact_ms`` (median over the foot's contacts). When both are ~0, the
+  per-contact difference to OptoGait is how the first step onto the belt differs from the
+  steady ones, a single contact's offset that no IC rule changes.
 
 Run: ``python benchmarks/bench_real_events.py [--tripod DIR] [--all-methods]``.
 """
@@ -118,6 +124,20 @@ def _stance_and_stride(ic: np.ndarray, fo: np.ndarray, fs: float, max_stride_s: 
             float(np.mean(stride[ok])), int(ok.sum()))
 
 
+#: the heel impact: the acceleration-norm maximum within this of an event (s)
+IMPACT_WINDOW_S = 0.1
+
+
+def _impact_offset_ms(time_s: np.ndarray, acc: np.ndarray, events_s: np.ndarray) -> np.ndarray:
+    """Each event minus the acceleration-norm maximum within ``IMPACT_WINDOW_S`` of it (ms)."""
+    norm = np.linalg.norm(acc, axis=1)
+    out = []
+    for e in np.atleast_1d(events_s):
+        w = np.flatnonzero(np.abs(time_s - e) <= IMPACT_WINDOW_S)
+        out.append(1000.0 * (e - time_s[w[np.argmax(norm[w])]]) if len(w) else np.nan)
+    return np.array(out)
+
+
 def _per_contact(ic_s: np.ndarray, ic_opto_s: np.ndarray, t_sync: float) -> dict[str, float]:
     """IC minus OptoGait's nearest IC: median, and after a linear drift (intercept, ppm, MAD)."""
     d = ic_s - ic_opto_s[np.abs(ic_s[:, None] - ic_opto_s[None, :]).argmin(axis=1)]
@@ -167,6 +187,8 @@ def measure(tripod: Path, config: ImuEventConfig | None = None, *, method: str |
             opto_stride = opto_stride[(opto_stride - opto_stride.median()).abs()
                                       < 0.2 * opto_stride.median()]
             synced = foot == SYNC_FOOT
+            acc = rec.data[[c for c in rec.data.columns if str(c).lower().startswith("acc")]].to_numpy(float)
+            ic_impact = _impact_offset_ms(rec.time_s, acc, rec.time_s[ic])
             rows.append({
                 "run": run, "foot": foot, "method": label, "strides": n,
                 "stride_s": round(stride_s, 4), "stride_plate_s": z["Stride time"],
@@ -180,6 +202,9 @@ def measure(tripod: Path, config: ImuEventConfig | None = None, *, method: str |
                 "ic_drift_removed_mad_ms": round(pc["mad_ms"], 1),
                 "clock_drift_ppm": round(pc["drift_ppm"]),
                 "contacts_paired": pc["paired"],
+                "sync_minus_impact_ms": (round(float(_impact_offset_ms(rec.time_s, acc, np.array([t_sync]))[0]), 1)
+                                         if synced else np.nan),
+                "ic_minus_impact_ms": round(float(np.nanmedian(ic_impact)), 1),
                 "contact_optogait_s": float(o.loc[o["L/R"] == code[0], "TContact"].median()),
             })
     return pd.DataFrame(rows)

@@ -46,12 +46,22 @@ def test_initial_contacts_follow_optogait_contact_by_contact(figures):
     assert (figures["contacts_paired"] >= 0.95 * figures["strides"]).all(), figures
 
 
-@pytest.mark.xfail(strict=True, reason="PWS: IC 29 ms after OptoGait's contact by contact; "
-                   "SyncInfo.csv aligns the clocks on the first contact only (stepping onto "
-                   "the belt), and OptoGait's light bars break before the heel touches")
+@pytest.mark.xfail(strict=True, reason="PWS: IC 29.5 ms after OptoGait's contact by contact (PWS-20: "
+                   "4 ms). SyncInfo.csv marks the first step's heel-impact peak and IC is at the heel "
+                   "impact on every contact (test below): the figure is how the first step onto the "
+                   "belt meets OptoGait, one contact's offset that no IC rule at the impact changes")
 def test_initial_contacts_within_20_ms_of_optogait(figures):
     synced = figures[figures["foot"] == "right"]
     assert (synced["ic_minus_optogait_ms"].abs() <= 20.0).all(), figures
+
+
+def test_ic_is_the_heel_impact_that_syncinfo_marks(figures):
+    """SyncInfo.csv's contact is the first step's acceleration-norm peak (TRIPOD's heel impact),
+    and every detected IC lies within a sample of the heel impact of its own contact."""
+    fs_ms = 1000.0 / 128.0
+    synced = figures[figures["foot"] == "right"]
+    assert (synced["sync_minus_impact_ms"].abs() <= fs_ms).all(), figures
+    assert (figures["ic_minus_impact_ms"].abs() <= fs_ms + 1e-6).all(), figures
 
 
 def test_stance_closer_to_the_plate_than_tripods_own_rule(tripod_dir, figures):
