@@ -209,7 +209,7 @@ class _Subject:
             t_nf = self.t_nf if seed is None else self.t_nf[self.rows]
             cfg = SynthesisConfig(profiles=((label, 1.0),), seed=seed or 0, z="mean" if seed is None else "sample",
                                   cvae_correction=correction)
-            self._t_f[key] = self.ff.fatigue_features(t_nf, cfg)[0]
+            self._t_f[key] = self.ff.fatigue_features(t_nf, cfg, self.src)[0]
         return self._t_f[key]
 
     def prepare(self, jobs: list[_Job]) -> None:

@@ -12,6 +12,11 @@ Steps (each a method of :class:`FatigueFusion`, replaceable by a subclass)::
       -> Fatigue Tempo decode to the chosen tempo profile
       -> post-processing (Savitzky-Golay, model ranges, root alignment, foot skate)
 
+A CVAE with an additive ("offset") fatigue profile learned it in N m on its label's own stances;
+applied to another subject it is scaled to the source's size in the surrogates' own torque
+units (N m/kg, or N m/(kg m) with ``torques_per_height``, :class:`biofatigue.learn.DataConfig`):
+times the source's mass (x height) over the label's (:meth:`FatigueFusion.profile_scale`).
+
 ``mode`` decides what FD's output changes: ``"residual"`` (default) adds
 ``FD(T') - FD(T'_nf)`` to the source, where ``T'_nf`` is the source's own torques through the
 same FusionAE, so that the surrogates' own errors (FD's 2-6 deg) cancel and an unchanged
@@ -47,6 +52,7 @@ from biofatigue.learn import (
     pelvis_angles,
     pelvis_rotation_matrix,
     rotation_about_vertical,
+    subject_sizes,
 )
 from biofatigue.intensity import IntensityConfig, OdeConfig, simulate_many
 from biofatigue.tempo import TempoProfile, foot_rows
@@ -320,6 +326,8 @@ class FatigueFusion:
             if int(self.models[n].shapes["n_frames"]) != self.frames_per_stance:
                 raise ValidationError("the models disagree on the stance grid", path=folder / n,
                                       expected=self.frames_per_stance, actual=self.models[n].shapes["n_frames"])
+        #: (mass kg, height m) of the profile labels (``RUN_DIR/subjects.csv``)
+        self.label_sizes = subject_sizes(self.run_dir)
         if list(self.models["cvae"].shapes["columns"]) != list(T_COLUMNS):
             raise ValidationError("the CVAE's torque columns are not the project's", path=folder / "cvae",
                                   expected=list(T_COLUMNS), actual=self.models["cvae"].shapes["columns"])
@@ -370,16 +378,46 @@ class FatigueFusion:
         x = st.features(sid.input_columns)
         return sid.predict(x, batch.duration_s, **self._size(src)).astype(np.float64)
 
-    def fatigue_features(self, t_nf: np.ndarray, cfg: SynthesisConfig) -> list[np.ndarray]:
-        """CVAE decoder: one T_f^n per spatial profile."""
+    def profile_scale(self, label: str, src: SourceMotion) -> float:
+        """Factor on the CVAE's fatigue change (T_f - T_nf) of ``label`` applied to ``src``.
+
+        An additive profile is a torque in N m learned on the label's own stances; the
+        surrogates relate torques and motion per kg (and m) of the body, so the change is
+        carried over in those units: the source's mass (x height) over the label's. 1 for a
+        ratio profile (already relative to the source's own torques), for surrogates trained
+        in N m, and for the label's own walk.
+        """
+        cvae, data = self.models["cvae"], self.data_config
+        if getattr(cvae.net, "profile_kind", "ratio") != "offset" or not data.torques_per_kg:
+            return 1.0
+        if label not in self.label_sizes:
+            raise ValidationError("the run's subject table lacks the profile's subject", path=self.run_dir / "subjects.csv",
+                                  column="subject", expected=label, actual=sorted(self.label_sizes))
+        mass_b, height_b = self.label_sizes[label]
+        size_b, size_a = mass_b, float(src.mass_kg)
+        if data.torques_per_height:
+            size_b, size_a = size_b * height_b, size_a * float(src.height_m)
+        if not (np.isfinite(size_b) and size_b > 0 and np.isfinite(size_a) and size_a > 0):
+            raise ValidationError("the body size to carry a fatigue profile over is unknown",
+                                  path=self.run_dir / "subjects.csv", column=label,
+                                  expected="mass_kg (and height_cm) > 0", actual=(mass_b, height_b))
+        return size_a / size_b
+
+    def fatigue_features(self, t_nf: np.ndarray, cfg: SynthesisConfig, src: SourceMotion) -> list[np.ndarray]:
+        """CVAE decoder: one T_f^n per spatial profile, its change scaled to the source's size
+        (:meth:`profile_scale`)."""
         cvae = self.models["cvae"]
         out = []
         for n, label in enumerate(cfg.labels):
             if label == SOURCE_LABEL:  # the source's own non-fatigued state (intermediate fatigue)
                 out.append(np.array(t_nf, dtype=np.float64))
                 continue
-            out.append(cvae.generate(t_nf, label, mean=cfg.z == "mean", seed=cfg.seed + n,
-                                     correction=cfg.cvae_correction).astype(np.float64))
+            t_f = cvae.generate(t_nf, label, mean=cfg.z == "mean", seed=cfg.seed + n,
+                                correction=cfg.cvae_correction).astype(np.float64)
+            scale = self.profile_scale(label, src)
+            if scale != 1.0:
+                t_f = t_nf + (t_f - t_nf) * scale
+            out.append(t_f)
         return out
 
     def intensity(self, t_f: list[np.ndarray], batch: StanceBatch, src: SourceMotion,
@@ -390,7 +428,7 @@ class FatigueFusion:
         at the CVAE's mean (z = 0, from ``t_nf``), so the capacity curve, a control variable of
         its own, does not change with the z draw (``t_f`` itself when ``t_nf`` is None).
         """
-        loads = t_f if t_nf is None else self.fatigue_features(t_nf, dataclasses.replace(cfg, z="mean"))
+        loads = t_f if t_nf is None else self.fatigue_features(t_nf, dataclasses.replace(cfg, z="mean"), src)
         mix = sum(w * t for w, t in zip(cfg.weights, loads))
         (rc_s, info), = self.capacity_curves([mix], batch, src, float(cfg.intensity), cfg)
         return [t * rc_s for t in t_f], info
@@ -478,7 +516,7 @@ class FatigueFusion:
         stance duration); ``t_nf``: the surrogate ID's output when already computed.
         """
         t_nf = self.inverse_dynamics(batch, src) if t_nf is None else t_nf
-        t_f = self.fatigue_features(t_nf, cfg)
+        t_f = self.fatigue_features(t_nf, cfg, src)
         info: dict[str, Any] = {}
         t_fp = t_f
         if cfg.use_intensity:

@@ -26,13 +26,12 @@ from biofatigue.core.layout import (
     IK_FILE,
     MODEL_FILE,
     STRIDES_FILE,
-    SUBJECTS_FILE,
     foot_strides_file,
 )
 from biofatigue.errors import ValidationError
 from biofatigue.io import read_table
 from biofatigue.dynamics import angle_unit
-from biofatigue.learn import read_accelerations
+from biofatigue.learn import read_accelerations, subject_sizes
 from biofatigue.events import KinematicEventConfig, detect_strides_from_motion
 from biofatigue.tempo import foot_rows, stances_on_motion
 from biofatigue.model import estimate_height_m, load_model
@@ -187,16 +186,7 @@ def _run_trial_strides(trial: Path) -> dict[str, pd.DataFrame]:
 
 
 def _subject_size(run_dir: Path, subject: str) -> tuple[float, float]:
-    path = run_dir / SUBJECTS_FILE
-    if not path.is_file():
-        return float("nan"), float("nan")
-    table = pd.read_csv(path)
-    row = table[table["subject"].astype(str) == subject]
-    if row.empty:
-        return float("nan"), float("nan")
-    mass = float(pd.to_numeric(row["mass_kg"], errors="coerce").iloc[0])
-    height = float(pd.to_numeric(row.get("height_cm", pd.Series([np.nan])), errors="coerce").iloc[0]) / 100.0
-    return mass, height
+    return subject_sizes(run_dir).get(subject, (float("nan"), float("nan")))
 
 
 def load_source(source: str | Path, *, run_dir: str | Path | None = None, model: str | Path | None = None,

@@ -267,12 +267,11 @@ def encode_stances(values: pd.DataFrame, stances: list[tuple[int, int]],
                    frames_per_stance: int) -> np.ndarray:
     """Tempo-encode each stance of ``values`` (T, C) to (n_stances, frames_per_stance, C).
 
-    The Fatigue Tempo module encodes the whole trial (stances and the segments between them);
-    only the stance slices are kept. Column names let it unwrap rotational coordinates.
+    The stance slices of the Fatigue Tempo encoding of the whole trial
+    (:func:`biofatigue.tempo.encode_stance_sets`). Column names let it unwrap rotational
+    coordinates.
     """
-    encoded, tempo_map = tempo.encode(values, stances, frames_per_stance=frames_per_stance)
-    arr = np.asarray(encoded, dtype=np.float64)
-    out = np.stack([arr[s] for s in tempo_map.encoded_stance_slices()])
+    out = tempo.encode_stance_sets(values, [stances], frames_per_stance)[0]
     expected = (len(stances), frames_per_stance, values.shape[1])
     if out.shape != expected:
         raise ValidationError("Fatigue Tempo encode returned an unexpected shape",

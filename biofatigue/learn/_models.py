@@ -212,7 +212,8 @@ class CVAEModel(TrainedModel):
         lab = torch.full((x.shape[0],), self.label(subject), dtype=torch.long, device=self.device)
         gen = torch.Generator().manual_seed(int(seed)) if seed is not None else None
         zt = None if z is None else _tensor(np.asarray(z).reshape(x.shape[0], -1), self.device)
-        out = self.net.generate(x, lab, z=zt, generator=gen, mean=mean, correction=correction)
+        with torch.inference_mode():
+            out = self.net.generate(x, lab, z=zt, generator=gen, mean=mean, correction=correction)
         return norm.inverse(out.cpu().numpy())
 
 
@@ -241,14 +242,14 @@ class FusionAEModel(TrainedModel):
         import torch
 
         x = _check_shape(x, self.shapes["n_frames"], self.shapes["n_channels"], "torques")
-        with torch.no_grad():
+        with torch.inference_mode():
             return self.net.encode(_tensor(self._norm().transform(x), self.device)).cpu().numpy()
 
     def decode(self, z: np.ndarray) -> np.ndarray:
         """(n, latent) codes -> (n, frames, J) torques."""
         import torch
 
-        with torch.no_grad():
+        with torch.inference_mode():
             out = self.net.decode(_tensor(np.atleast_2d(z), self.device)).cpu().numpy()
         return self._norm().inverse(out)
 

@@ -585,6 +585,43 @@ def encode(data: pd.DataFrame | np.ndarray, stances: Sequence[tuple[int, int]],
     return encoded, tm
 
 
+def encode_stance_sets(data: pd.DataFrame | np.ndarray, stance_sets: Sequence[Sequence[tuple[int, int]]],
+                       frames_per_stance: int = DEFAULTS.frames_per_stance, *, method: str = DEFAULTS.method,
+                       angle_columns: Sequence | None = None) -> list[np.ndarray]:
+    """The stances of :func:`encode` alone: for each set of stances, ``(N, frames_per_stance, C)``.
+
+    The values are those of ``encode(data, stances)`` at its stance slices (the same spline
+    through the whole sequence, evaluated only where a stance's grid needs it); several sets
+    (both feet of one trial) share that spline.
+
+    Parameters
+    ----------
+    data
+        ``(T, C)`` array or DataFrame (time first).
+    stance_sets
+        Lists of half-open ``(start, stop)`` sample pairs, each sorted and not overlapping.
+    frames_per_stance, method, angle_columns
+        As in :func:`encode`.
+
+    Returns
+    -------
+    list of numpy.ndarray
+        One ``(len(stances), frames_per_stance, C)`` array per set.
+    """
+    x, columns = _as_array(data, "data")
+    m = int(frames_per_stance)
+    if m < 1:
+        raise ValidationError("grid sizes must be positive", expected=">= 1", actual=m)
+    sets = [_validate_stances(stances, len(x)) for stances in stance_sets]
+    f = _Interpolant(x, method, _angle_indices(columns, angle_columns))
+    grid = np.arange(m, dtype=float)
+    out = []
+    for st in sets:
+        tau = np.concatenate([a + np.interp(grid, *_knots(b - a, m)) for a, b in st])
+        out.append(f(tau).reshape(len(st), m, x.shape[1]))
+    return out
+
+
 def decode(encoded: pd.DataFrame | np.ndarray, tempo_map: TempoMap, *,
            method: str = DEFAULTS.method, angle_columns: Sequence | None = None):
     """Frames of an encoded sequence at the durations of ``tempo_map`` (frame extraction).

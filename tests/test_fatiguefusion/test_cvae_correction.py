@@ -58,3 +58,33 @@ def test_profile_only_needs_a_label_profile():
     net = CVAE(3, 20, 2, CVAEConfig(label_profile=False, profile_knots=5))
     with pytest.raises(ValidationError, match="nothing but its correction"):
         net.generate(torch.zeros(1, 20, 3), torch.zeros(1, dtype=torch.long), correction=False)
+
+
+def test_profile_change_is_carried_over_in_the_surrogates_torque_units(ff_and_tnf, fusion_run):
+    """B's additive profile applied to A: the change T_f - T_nf times A's mass x height over B's
+    (the surrogates' N m/(kg m)); A's own profile unscaled; a heavier source gets a larger change."""
+    import dataclasses
+
+    from biofatigue.fatiguefusion import SynthesisConfig, load_source
+    from biofatigue.learn import subject_sizes
+
+    ff, t_nf = ff_and_tnf
+    if ff.models["cvae"].net.profile_kind != "offset" or not ff.data_config.torques_per_kg:
+        pytest.skip("the scaling applies to an offset profile on per-kg surrogates")
+    src = load_source("sub_01/st_control", run_dir=fusion_run)
+    sizes = subject_sizes(fusion_run)
+    (m_a, h_a), (m_b, h_b) = sizes["sub_01"], sizes["sub_02"]
+    per_height = ff.data_config.torques_per_height
+    expect = (m_a * (h_a if per_height else 1.0)) / (m_b * (h_b if per_height else 1.0))
+    assert abs(expect - 1.0) > 0.01, "the tiny tree's subjects should differ in size"
+    assert ff.profile_scale("sub_02", src) == pytest.approx(expect, rel=1e-12)
+    assert ff.profile_scale("sub_01", src) == 1.0
+    cfg = SynthesisConfig(profiles=(("sub_02", 1.0),), z="mean")
+    raw = ff.models["cvae"].generate(t_nf, "sub_02", mean=True)
+    (scaled,) = ff.fatigue_features(t_nf, cfg, src)
+    np.testing.assert_allclose(scaled - t_nf, (raw - t_nf) * expect, rtol=1e-6, atol=1e-9)
+    (own,) = ff.fatigue_features(t_nf, dataclasses.replace(cfg, profiles=(("sub_01", 1.0),)), src)
+    np.testing.assert_array_equal(own, ff.models["cvae"].generate(t_nf, "sub_01", mean=True).astype(np.float64))
+    heavy = dataclasses.replace(src, mass_kg=2.0 * src.mass_kg)
+    (twice,) = ff.fatigue_features(t_nf, cfg, heavy)
+    np.testing.assert_allclose(twice - t_nf, 2.0 * (scaled - t_nf), rtol=1e-6, atol=1e-9)
