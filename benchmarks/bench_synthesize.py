@@ -15,6 +15,8 @@ real time (chain 0.46 s, post-processing 0.12 s) in the least loaded of three ru
 load average of 5.5 from other work; the code before the whole-array stance steps, the
 unit-knot spline and the out= RK4 loop took 0.71 s (91x) in the same session (0.71 s, 92x, idle).
 Under heavier load both take up to 1.6x longer; their CPU times keep a ratio of 0.75-0.85.
+Later runs on the idle VM: 0.75-0.87 s (75-86x) with one thread, 84x with two; the latest
+0.99 s (66x) with one and 0.85 s (76x) with two: the 100x goal holds in the best runs only.
 """
 
 from __future__ import annotations
