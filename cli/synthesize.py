@@ -116,6 +116,10 @@ def synthesize(run_dir: Path, source: str, out: Path, profile: str, progressive:
     step = rec["largest_step_ratio"]
     click.echo(f"  {skate}; largest step {step['max']:.2f}x the source's ({step['coordinate']}); "
                f"tempo {rec['tempo_used']}")
+    scaled = {lab: f for lab, f in rec["profile_scale"].items() if f != 1.0}
+    if scaled:
+        click.echo("  fatigue profiles scaled to the source's body size: "
+                   + ", ".join(f"{lab} x{f:.2f}" for lab, f in scaled.items()))
     if rec["coordinates_carried_over"]:
         click.echo(f"  carried over from the source: {len(rec['coordinates_carried_over'])} coordinates "
                    f"({', '.join(rec['coordinates_carried_over'][:4])}{', ...' if len(rec['coordinates_carried_over']) > 4 else ''})")

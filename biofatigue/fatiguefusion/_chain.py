@@ -662,6 +662,9 @@ class FatigueFusion:
             "frames_output": len(motion), "sampling_rate_hz": rate,
             "body_mass_kg": src.mass_kg, "body_height_m": src.height_m,
             "control_variables": cfg.to_dict(), "tempo_used": tempo_used, "tempo_stance_ratio": ratio,
+            "profile_scale": {lab: self.profile_scale(lab, src) for lab in cfg.labels if lab != SOURCE_LABEL},
+            "profile_scale_note": "the CVAE's fatigue change of each profile times the source's body size over the "
+                                  "profile subject's, in the surrogates' torque units (1: unscaled)",
             "models_sha256": self.models_sha256, "run_dir": str(self.run_dir),
             "stances_used": {f: int(sum(1 for x in batch.foot if x == f)) for f in FEET},
             "left_stances": "mirrored into right-foot form for the models, mirrored back",

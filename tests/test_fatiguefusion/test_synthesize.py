@@ -60,6 +60,9 @@ def test_cli_synthesize_a_run_trial(fusion_run, tmp_path, capsys):
     cfg = record["config"]
     assert cfg["models_sha256"].keys() == {"id", "fd", "cvae", "fusion_ae"}
     assert cfg["control_variables"]["profiles"] == {"sub_02": 1.0}
+    # B's profile carried over at A's size, said in the record and on the screen
+    scale = cfg["profile_scale"]["sub_02"]
+    assert scale > 0 and (scale == 1.0 or f"sub_02 x{scale:.2f}" in printed)
     # coordinates the models do not cover are the source's, frame for frame
     for c in cfg["coordinates_carried_over"]:
         np.testing.assert_allclose(syn.data[c].to_numpy(), src.data[c].to_numpy(), atol=1e-6)
