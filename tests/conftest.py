@@ -63,3 +63,26 @@ def _no_opensim_log_in_cwd(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     yield
     assert not (tmp_path / "opensim.log").exists(), "opensim.log written to the working directory"
+
+
+# -- a tiny generated tree and a run trained on it, once per session (fusion_rundir.py) -------
+
+@pytest.fixture(scope="session")
+def fusion_data(tmp_path_factory):
+    from biofatigue.generator import generate_dataset
+    from fusion_rundir import TINY
+
+    root = tmp_path_factory.mktemp("fusion") / "data"
+    generate_dataset(root, TINY, workers=2)
+    return root
+
+
+@pytest.fixture(scope="session")
+def fusion_run(fusion_data, tmp_path_factory):
+    """A run directory with trained id, fd, cvae and fusion_ae (read-only for the tests)."""
+    from biofatigue.learn import train_models
+    from fusion_rundir import run_dir_from_truth, tiny_train_config
+
+    run = run_dir_from_truth(fusion_data, tmp_path_factory.mktemp("fusion_run") / "run")
+    train_models(run, tiny_train_config())
+    return run

@@ -40,3 +40,29 @@ def test_imu_to_torques(tmp_path):
     assert 0.6 < result["knee_ratio"] < 1.0
     assert result["n_stances"] >= 2 and result["tempo_error"] <= 1e-9
     assert np.isfinite(list(result["rmse_deg"].values())).all()
+
+
+def test_fatigue_transfer(fusion_run, tmp_path):
+    """The synthesis example on the tiny trained run: its step-by-step chain is the one
+    ``synthesize`` runs, and it writes an OpenSim motion with its model and record."""
+    from biofatigue.io import read_table
+
+    result = _main("fatigue_transfer.py")(fusion_run, tmp_path)
+    paths, rec = result["paths"], result["record"]
+    for key in ("motion", "torques", "model", "record"):
+        assert paths[key].is_file(), key
+    syn = read_table(paths["motion"])
+    assert syn.in_degrees is True and len(syn.data) == rec["frames_source"]
+    assert result["n_stances"] >= 2 and result["q_f"].shape[:2] == result["t_nf"].shape[:2]
+    assert max(v for c, v in result["change_deg"].items() if not c.startswith("pelvis_t")) > 0.05
+    assert rec["largest_step_ratio"]["max"] <= 1.5
+    assert rec["foot_skate_after_fix"]["ratio"] <= rec["foot_skate_before_fix"]["ratio"] + 1e-9
+    assert set(rec["profile_scale"]) == {"sub_02"}
+
+
+def test_fatigue_transfer_as_a_script(fusion_run, tmp_path):
+    out = subprocess.run([sys.executable, str(EXAMPLES / "fatigue_transfer.py"), str(fusion_run), str(tmp_path)],
+                         capture_output=True, text=True, cwd=tmp_path)
+    assert out.returncode == 0, out.stderr
+    assert "wrote " in out.stdout and "foot skate" in out.stdout
+    assert (tmp_path / "sub_01_with_sub_02_fatigue.mot").is_file()

@@ -1,4 +1,5 @@
-"""A small trained run for the synthesis and evaluation tests (helpers; fixtures in conftest.py).
+"""A small trained run for the synthesis, evaluation and example tests (helpers; the fixtures
+``fusion_data`` and ``fusion_run`` are in ``tests/conftest.py``).
 
 The run directory is built from a tiny generated tree's *truth*, as ``biofatigue preprocess``
 would lay it out: ``ik.mot`` the true coordinates, ``id.sto`` OpenSim inverse dynamics of them
