@@ -397,10 +397,12 @@ class FatigueFusion:
         size_b, size_a = mass_b, float(src.mass_kg)
         if data.torques_per_height:
             size_b, size_a = size_b * height_b, size_a * float(src.height_m)
-        if not (np.isfinite(size_b) and size_b > 0 and np.isfinite(size_a) and size_a > 0):
-            raise ValidationError("the body size to carry a fatigue profile over is unknown",
-                                  path=self.run_dir / "subjects.csv", column=label,
-                                  expected="mass_kg (and height_cm) > 0", actual=(mass_b, height_b))
+        if not (np.isfinite(size_b) and size_b > 0):
+            raise ValidationError("the profile subject's body size is unknown", path=self.run_dir / "subjects.csv",
+                                  column=label, expected="mass_kg (and height_cm) > 0", actual=(mass_b, height_b))
+        if not (np.isfinite(size_a) and size_a > 0):
+            raise ValidationError("the source's body size is unknown", path=src.path, column="--mass-kg/--height-cm",
+                                  expected="> 0", actual=(src.mass_kg, src.height_m))
         return size_a / size_b
 
     def fatigue_features(self, t_nf: np.ndarray, cfg: SynthesisConfig, src: SourceMotion) -> list[np.ndarray]:

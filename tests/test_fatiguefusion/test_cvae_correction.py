@@ -88,3 +88,24 @@ def test_profile_change_is_carried_over_in_the_surrogates_torque_units(ff_and_tn
     heavy = dataclasses.replace(src, mass_kg=2.0 * src.mass_kg)
     (twice,) = ff.fatigue_features(t_nf, cfg, heavy)
     np.testing.assert_allclose(twice - t_nf, 2.0 * (scaled - t_nf), rtol=1e-6, atol=1e-9)
+
+
+def test_profile_scale_names_what_is_missing(ff_and_tnf, fusion_run):
+    import copy
+    import dataclasses
+
+    from biofatigue.fatiguefusion import load_source
+
+    ff, _ = ff_and_tnf
+    if ff.models["cvae"].net.profile_kind != "offset" or not ff.data_config.torques_per_kg:
+        pytest.skip("the scaling applies to an offset profile on per-kg surrogates")
+    src = load_source("sub_01/st_control", run_dir=fusion_run)
+    with pytest.raises(ValidationError, match="source's body size is unknown"):
+        ff.profile_scale("sub_02", dataclasses.replace(src, mass_kg=float("nan")))
+    other = copy.copy(ff)
+    other.label_sizes = {k: v for k, v in ff.label_sizes.items() if k != "sub_02"}
+    with pytest.raises(ValidationError, match="lacks the profile's subject"):
+        other.profile_scale("sub_02", src)
+    other.label_sizes = {**ff.label_sizes, "sub_02": (float("nan"), 1.7)}
+    with pytest.raises(ValidationError, match="profile subject's body size is unknown"):
+        other.profile_scale("sub_02", src)
