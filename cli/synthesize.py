@@ -120,6 +120,8 @@ def synthesize(run_dir: Path, source: str, out: Path, profile: str, progressive:
     if scaled:
         click.echo("  fatigue profiles scaled to the source's body size: "
                    + ", ".join(f"{lab} x{f:.2f}" for lab, f in scaled.items()))
+    if rec["model_locked_kept"]:
+        click.echo(f"  locked in the model, kept as the source's: {', '.join(rec['model_locked_kept'])}")
     if rec["coordinates_carried_over"]:
         click.echo(f"  carried over from the source: {len(rec['coordinates_carried_over'])} coordinates "
                    f"({', '.join(rec['coordinates_carried_over'][:4])}{', ...' if len(rec['coordinates_carried_over']) > 4 else ''})")

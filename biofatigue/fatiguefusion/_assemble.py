@@ -164,6 +164,13 @@ def coordinate_ranges_deg(model: Any, columns) -> dict[str, tuple[float, float]]
     return out
 
 
+def locked_coordinates(model: Any, columns) -> list[str]:
+    """The coordinates among ``columns`` that ``model`` locks (``locked="true"`` in its ``.osim``)."""
+    cs = model.getCoordinateSet()
+    locked = {cs.get(i).getName() for i in range(cs.getSize()) if cs.get(i).getDefaultLocked()}
+    return [c for c in columns if c in locked]
+
+
 def clamp_to_ranges(motion: pd.DataFrame, ranges: dict[str, tuple[float, float]]) -> dict[str, int]:
     """Hold every coordinate inside its range (in place); frames clamped per coordinate."""
     clamped = {}

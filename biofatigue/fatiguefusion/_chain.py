@@ -625,6 +625,13 @@ class FatigueFusion:
             ratio = float(np.median(profile.stance_frames)) / float(np.median(own))
         chain = self.stance_chain(batch, src, cfg, tempo_ratio=ratio)
         delta = self.stance_change(batch, chain, cfg)
+        # a coordinate the model locks and the source holds still stays the source's (the official
+        # OpenSense model locks the subtalar and lumbar joints, and its IK keeps them); one the
+        # source moves despite the lock (an IK that freed it) is synthesized like the others
+        model_locked = asm.locked_coordinates(model, Q_COLUMNS)
+        locked = [c for c in model_locked if np.ptp(src.motion[c].to_numpy(np.float64)) == 0.0]
+        if locked:
+            delta[..., [Q_COLUMNS.index(c) for c in locked]] = 0.0
         t_chain = time.perf_counter() - t0
         n_total, rate = len(src.motion), src.sampling_rate_hz
         real = [asm.at_stance_frames(d, b - a) for d, (a, b) in zip(delta, batch.spans)]
@@ -670,7 +677,12 @@ class FatigueFusion:
             "models_sha256": self.models_sha256, "run_dir": str(self.run_dir),
             "stances_used": {f: int(sum(1 for x in batch.foot if x == f)) for f in FEET},
             "left_stances": "mirrored into right-foot form for the models, mirrored back",
-            "coordinates_synthesized": list(Q_COLUMNS[:-3]),
+            "coordinates_synthesized": [c for c in Q_COLUMNS[:-3] if c not in locked],
+            "model_locked_kept": locked,
+            "model_locked_moving_in_source": [c for c in model_locked if c not in locked],
+            "model_locked_note": "coordinates the model locks and the source holds still keep the source's values "
+                                 "(unlock them in the model to let the synthesis change them); locked ones the "
+                                 "source moves are synthesized (the GUI plays them only where the model frees them)",
             "root": post.pop("root_note"),
             "coordinates_carried_over": carried,
             "carried_over_note": "coordinates the models do not cover are the source's, frame for frame"

@@ -261,3 +261,42 @@ def test_bad_inputs_are_one_line_errors_with_no_output(case, fusion_run, fusion_
                 "onto_input": "write over", "not_mot": ".mot"}[case]
     assert expected in err
     assert _files(tmp_path) == before  # nothing created or changed
+
+
+def test_a_coordinate_the_model_locks_and_the_source_holds_stays_the_sources(fusion_run, fusion_data, tmp_path,
+                                                                            capsys):
+    """The user's model says what is locked (the official OpenSense model locks the lumbar and
+    subtalar joints, and its IK keeps them still): such a coordinate keeps the source's values,
+    said in the record and on the screen; a locked one the source moves is synthesized."""
+    import json
+
+    import opensim as osim
+
+    truth = read_table(fusion_data / "truth" / "sub_03" / "st_control_coordinates.mot")
+    held = truth.data.copy()
+    held["lumbar_extension"] = -4.0          # still, as an IK that kept the lock gives it
+    src = tmp_path / "locked_ik.mot"
+    write_table(src, held, in_degrees=True)
+    model = osim.Model(str(fusion_data / "truth" / "sub_03" / "model.osim"))
+    for name in ("lumbar_extension", "hip_rotation_r"):
+        model.getCoordinateSet().get(name).setDefaultLocked(True)
+    locked_model = tmp_path / "locked.osim"
+    model.printToXML(str(locked_model))
+    out = tmp_path / "o" / "fatigued.mot"
+    rc = main(["synthesize", str(fusion_run), str(src), "--profile", "sub_01", "--model", str(locked_model),
+               "--tempo", "source", "--out", str(out)])
+    printed = capsys.readouterr()
+    assert rc == 0, printed.err
+    syn = read_table(out).data
+    np.testing.assert_allclose(syn["lumbar_extension"].to_numpy(), -4.0, atol=1e-6)
+    record = json.loads(out.with_name(out.name + ".run.json").read_text())["config"]
+    assert record["model_locked_kept"] == ["lumbar_extension"]
+    # (the project's model locks the subtalar joints, which this truth motion moves too)
+    assert "hip_rotation_r" in record["model_locked_moving_in_source"]
+    assert "lumbar_extension" not in record["model_locked_moving_in_source"]
+    assert "lumbar_extension" not in record["coordinates_synthesized"]
+    assert "locked in the model, kept as the source's: lumbar_extension" in printed.out
+    # the locked coordinate the source moves, and the free ones, did change
+    n = min(len(syn), len(held))
+    for c in ("hip_rotation_r", "knee_angle_r"):
+        assert np.abs(syn[c].to_numpy()[:n] - held[c].to_numpy()[:n]).max() > 0.01, c
