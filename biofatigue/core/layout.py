@@ -16,6 +16,10 @@ MODEL_FILE = "model.osim"
 CALIBRATION_FILE = "calibration.json"
 #: Inverse kinematics: the model's coordinates over time.
 IK_FILE = "ik.mot"
+#: The model as the IK left it: the calibrated model with the coordinates the IK freed (a
+#: pipeline's ``unlock``) unlocked, so that the OpenSim GUI plays every coordinate of ``ik.mot``
+#: (it holds a locked coordinate at its default whatever the motion says).
+IK_MODEL_FILE = "ik_model.osim"
 #: The frames IK could not solve.
 IK_FAILURES_FILE = "ik_failed_frames.csv"
 #: The stride table of both feet (``biofatigue.core.strides``).

@@ -24,6 +24,7 @@ from biofatigue import consts
 from biofatigue.core.layout import (
     ID_ACCELERATIONS_FILE,
     IK_FILE,
+    IK_MODEL_FILE,
     MODEL_FILE,
     STRIDES_FILE,
     foot_strides_file,
@@ -238,8 +239,9 @@ def load_source(source: str | Path, *, run_dir: str | Path | None = None, model:
         m_run, h_run = _subject_size(rd, subject)
         mass = float(mass_kg) if mass_kg is not None else m_run
         height = float(height_cm) / 100.0 if height_cm is not None else h_run
-        model_path = Path(model) if model is not None else (src / MODEL_FILE if (src / MODEL_FILE).is_file()
-                                                             else None)
+        # the model the IK solved on (its freed coordinates unlocked), else the calibrated one
+        found = [src / f for f in (IK_MODEL_FILE, MODEL_FILE) if (src / f).is_file()]
+        model_path = Path(model) if model is not None else (found[0] if found else None)
 
         acc = read_accelerations(src, motion.index.to_numpy(np.float64),
                                  motion.loc[:, list(Q_COLUMNS)].to_numpy(np.float64))

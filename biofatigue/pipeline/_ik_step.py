@@ -10,12 +10,14 @@ from biofatigue.core.layout import (
     GROUND_ORIENTATIONS_FILE,
     IK_FAILURES_FILE,
     IK_FILE,
+    IK_MODEL_FILE,
     MODEL_FILE,
 )
 from biofatigue.pipeline._context import StepOutcome, TrialContext, sensor_signals
 from biofatigue.provenance import atomic_path
 from biofatigue.ik import InverseKinematics
 from biofatigue.io import read_orientations
+from biofatigue.model import load_model, write_model
 
 IK_REPORT_FILE = "ik_report.json"
 
@@ -36,6 +38,12 @@ def run_ik_step(ctx: TrialContext, params: Any) -> StepOutcome:
     ik.write(ctx.path(IK_FILE), report_path=ctx.path(IK_REPORT_FILE))
     with atomic_path(ctx.path(IK_FAILURES_FILE)) as tmp:
         ik.failures_.to_csv(tmp, index=False)
+    # the model ik.mot plays on: the calibrated one with what the IK freed unlocked (model.osim
+    # itself stays the calibration's output, the input of this step)
+    solved = load_model(ctx.path(MODEL_FILE), imu_frames=False)
+    for name in ik.report_["unlocked"]:
+        solved.getCoordinateSet().get(name).setDefaultLocked(False)
+    write_model(solved, ctx.path(IK_MODEL_FILE))
     n = len(ik.coordinates_)
     ctx.progress("ik", n)
     report = ik.report_

@@ -24,6 +24,7 @@ from biofatigue.core.layout import (  # noqa: F401  (the trial folder's names, u
     ID_ACCELERATIONS_FILE,
     ID_FILE,
     IK_FAILURES_FILE,
+    IK_MODEL_FILE,
     IK_FILE,
     MODEL_FILE,
     ORIENTATIONS_FILE,
@@ -364,7 +365,7 @@ def _registry() -> dict[str, Step]:
         ik_params = None
     if ik_params is not None:
         steps.append(Step("opensense_ik", "ik", ik_params, ("calibration",),
-                          (IK_FILE, IK_FAILURES_FILE, "ik_report.json"),
+                          (IK_FILE, IK_FAILURES_FILE, "ik_report.json", IK_MODEL_FILE),
                           _ik_inputs, _ik_run, summary="orientation-tracking IK (OpenSim)"))
     return {s.name: s for s in steps}
 

@@ -27,7 +27,8 @@ from biofatigue.pipeline import Preprocess
 
 BIN = Path(sys.executable).with_name("biofatigue")
 TRIAL = Path("sub_01") / "st_control"
-OUTPUTS = ("orientations.sto", "model.osim", "ik.mot", "strides.csv", "id.sto", "id_accelerations.sto")
+OUTPUTS = ("orientations.sto", "model.osim", "ik.mot", "ik_model.osim", "strides.csv", "id.sto",
+           "id_accelerations.sto")
 DETERMINISTIC = OUTPUTS + ("orientations_ground.sto", "calibration.json", "gait_parameters.csv")
 
 
@@ -106,6 +107,19 @@ def test_outputs_summary_and_provenance(dataset, run_dir):
     ik = read_table(trial / "ik.mot")
     assert ik.in_degrees is True
     assert "No external loads were applied" in read_table(trial / "id.sto").header
+    # the model ik.mot plays on: what the IK freed is unlocked there (the GUI holds a locked
+    # coordinate still), model.osim stays the calibration's; synthesis takes the IK's model
+    import opensim as osim
+
+    from biofatigue.fatiguefusion import load_source
+
+    unlocked = json.loads((trial / "ik_report.json").read_text())["unlocked"]
+    assert unlocked, "the DUO-GAIT pipeline frees the subtalar joints"
+    models = [osim.Model(str(trial / f)) for f in ("ik_model.osim", "model.osim")]  # kept alive (SWIG)
+    solved, calibrated = (m.getCoordinateSet() for m in models)
+    for name in unlocked:
+        assert not solved.get(name).getDefaultLocked() and calibrated.get(name).getDefaultLocked(), name
+    assert load_source(trial, run_dir=run_dir).model_path == trial / "ik_model.osim"
     assert (run_dir / "gait_parameters.csv").is_file()
 
 
