@@ -59,7 +59,8 @@ def _lowpass(text: str) -> float | None:
               help="Output joint angles, OpenSim .mot (degrees; open it in the OpenSim GUI).")
 @click.option("--model", type=click.Path(exists=True, dir_okay=False, path_type=Path),
               help="OpenSim model to calibrate and track (default: biofatigue's Rajagopal 2016 "
-                   "model). The calibrated model is written next to --out (ik.osim for --out ik.mot).")
+                   "model). The calibrated model is written next to --out (ik.osim for --out ik.mot), "
+                   "with the coordinates --unlock freed unlocked.")
 @click.option("--height-cm", type=float, help="Subject height: scales the model before calibration.")
 @click.option("--mass-kg", type=float, help="Subject mass: scales the model's segment masses.")
 @click.option("--calibration-window", metavar="T0:T1",

@@ -116,6 +116,10 @@ def run_ik_command(orientations: str | PathLike, out: str | PathLike, *, model=N
     ik = InverseKinematics(ik_config).run(cal.model_, cal.orientations_, gyro_rad_s=gyr,
                                           acc_m_s2=acc, static_window_s=cal.window_s_)
     paths = ik_outputs(out)
+    # the model the motion plays on: what the IK freed (--unlock) unlocked, as preprocess's
+    # ik_model.osim (the OpenSim GUI holds a locked coordinate at its default)
+    for name in ik.report_["unlocked"]:
+        cal.model_.getCoordinateSet().get(name).setDefaultLocked(False)
     model_path = write_model(cal.model_, paths["calibrated model"])
     write_json_atomic(paths["calibration record"],
                       {"config": dataclasses.asdict(cal_config), **dataclasses.asdict(cal.result_)})

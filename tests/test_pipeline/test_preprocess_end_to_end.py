@@ -287,10 +287,18 @@ def test_single_trial_commands(dataset, run_dir, tmp_path, capsys):
     # thigh-less fit cannot be forced on, and a non-positive accuracy is refused
     res = runner.invoke(cli, ["-q", "ik", str(tmp_path / "short.sto"), "--out", str(tmp_path / "ik2.mot"),
                               "--model", str(trial / "model.osim"), "--calibration-window", window,
-                              "--accuracy", "1e-5", "--thighless", "off"], catch_exceptions=False)
+                              "--accuracy", "1e-5", "--thighless", "off", "--unlock", "subtalar_angle_r"],
+                        catch_exceptions=False)
     assert res.exit_code == 0, res.output
     rec = json.dumps(json.loads((tmp_path / "ik2.mot.run.json").read_text()))
     assert '"accuracy": 1e-05' in rec and '"thighless": "off"' in rec
+    # the model written beside the motion frees what --unlock freed, and keeps the other locks
+    import opensim as osim
+
+    written = osim.Model(str(tmp_path / "ik2.osim"))
+    coords = written.getCoordinateSet()
+    assert not coords.get("subtalar_angle_r").getDefaultLocked()
+    assert coords.get("subtalar_angle_l").getDefaultLocked()
     from biofatigue.cli.main import main
 
     for bad, message in ((["--thighless", "on"], "accelerations"), (["--accuracy", "0"], "accuracy")):
