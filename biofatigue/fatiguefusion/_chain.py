@@ -388,7 +388,7 @@ class FatigueFusion:
         in N m, and for the label's own walk.
         """
         cvae, data = self.models["cvae"], self.data_config
-        if getattr(cvae.net, "profile_kind", "ratio") != "offset" or not data.torques_per_kg:
+        if cvae.net.profile_kind != "offset" or not data.torques_per_kg:
             return 1.0
         if label not in self.label_sizes:
             raise ValidationError("the run's subject table lacks the profile's subject", path=self.run_dir / "subjects.csv",

@@ -186,10 +186,6 @@ def _run_trial_strides(trial: Path) -> dict[str, pd.DataFrame]:
     return {foot: foot_rows(table, foot, path) for foot in FEET}
 
 
-def _subject_size(run_dir: Path, subject: str) -> tuple[float, float]:
-    return subject_sizes(run_dir).get(subject, (float("nan"), float("nan")))
-
-
 def load_source(source: str | Path, *, run_dir: str | Path | None = None, model: str | Path | None = None,
                 mass_kg: float | None = None, height_cm: float | None = None,
                 in_degrees: bool | None = None) -> SourceMotion:
@@ -236,7 +232,7 @@ def load_source(source: str | Path, *, run_dir: str | Path | None = None, model:
         notes.append("stances from the trial's stride tables (its IMU events)")
         subject = src.parent.name
         rd = run_dir if run_dir is not None else src.parent.parent
-        m_run, h_run = _subject_size(rd, subject)
+        m_run, h_run = subject_sizes(rd).get(subject, (float("nan"), float("nan")))
         mass = float(mass_kg) if mass_kg is not None else m_run
         height = float(height_cm) / 100.0 if height_cm is not None else h_run
         # the model the IK solved on (its freed coordinates unlocked), else the calibrated one
