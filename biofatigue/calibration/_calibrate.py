@@ -38,6 +38,7 @@ log = logging.getLogger(__name__)
 PHYSILOG_SENSOR_TO_OPENSIM_RAD: tuple[float, float, float] = (-np.pi / 2, 0.0, 0.0)
 
 HEADING_METHODS = ("auto", "walking", "base_axis", "none")
+DRIFT_REFERENCES = ("none", "first_segment")
 _WRITER_KEYS = ("DataType", "version", "OpenSimVersion", "inDegrees", "nRows", "nColumns", "header")
 
 
@@ -93,8 +94,14 @@ class CalibrationConfig:
     zupt_gyro_rad_s: float = 0.6
     zupt_acc_tolerance_m_s2: float = 1.5
     zupt_smoothing_s: float = 0.05
+    drift_reference: str = "none"
+    drift_pose_tolerance_deg: float = 5.0
+    drift_base_imu: str = "pelvis_imu"
 
     def __post_init__(self) -> None:
+        if self.drift_reference not in DRIFT_REFERENCES:
+            raise ValidationError("unknown drift reference", column="drift_reference",
+                                  expected=" | ".join(DRIFT_REFERENCES), actual=self.drift_reference)
         if self.heading_method not in HEADING_METHODS:
             raise ValidationError("unknown heading method", column="heading_method",
                                   expected=" | ".join(HEADING_METHODS), actual=self.heading_method)
@@ -102,7 +109,7 @@ class CalibrationConfig:
         require_positive(self, "static_threshold_rad_s", "static_min_duration_s",
                          "static_max_duration_s", "static_search_s",
                          "heading_duration_s", "heading_max_turn_deg", "zupt_gyro_rad_s",
-                         "zupt_acc_tolerance_m_s2",
+                         "zupt_acc_tolerance_m_s2", "drift_pose_tolerance_deg",
                          non_negative=("static_margin_s", "heading_min_stride_m",
                                        "static_smoothing_s", "zupt_smoothing_s"))  # 0: no smoothing
 
@@ -123,6 +130,10 @@ class CalibrationResult:
     #: beyond the data and was clipped to it (``window_clipped``).
     window_requested_s: tuple[float, float] | None = None
     window_clipped: bool = False
+    #: Earth-frame heading drift removed per sensor before calibrating (``reference`` given):
+    #: reference window, drift about the vertical relative to the base sensor's (deg), the
+    #: two static orientations' difference beyond it (deg), sensors left as they were.
+    drift_realignment: dict[str, Any] | None = None
 
 
 def _rotate_finite(rotation, quaternions: np.ndarray) -> np.ndarray:
@@ -161,7 +172,8 @@ class ImuCalibration(Stage):
 
     # ------------------------------------------------------------------------------------
     def run(self, orientations: Any, model: Any = None, *, gyro_rad_s: np.ndarray | None = None,
-                  acc_m_s2: np.ndarray | None = None) -> ImuCalibration:
+                  acc_m_s2: np.ndarray | None = None,
+                  reference: tuple[Any, np.ndarray | None] | None = None) -> ImuCalibration:
         """Run the calibration; results in ``model_``, ``orientations_``, ``result_``.
 
         Parameters
@@ -174,6 +186,14 @@ class ImuCalibration(Stage):
         gyro_rad_s, acc_m_s2
             Optional (T, S, 3) sensor-frame gyroscope and specific force, columns in the order of
             ``orientations.labels``: used to find the static window and the walking direction.
+        reference
+            ``(orientations, gyro_rad_s)`` of an earlier segment of the same recording, starting
+            with the same standing pose and the sensors not moved since (DUO-GAIT's control walk
+            for its fatigued walk). A magnetometer-free orientation estimate drifts about the
+            vertical, differently per sensor; calibrating again absorbs each sensor's drift into
+            its offset on the segment, which then turns the segment's motion about a wrong axis.
+            With a reference, the drift of each sensor relative to ``drift_base_imu`` between the
+            two static windows is removed on the Earth side first (``result_.drift_realignment``).
         """
         cfg = self.config
         t = np.asarray(orientations.time_s, dtype=float)
@@ -184,6 +204,9 @@ class ImuCalibration(Stage):
         q_up = _rotate_finite(euler_xyz_rotation(cfg.sensor_to_opensim_rad), q_e)
         window, detected, requested, clipped = self._static_window(t, q_up, gyro_rad_s)
         in_window = (t >= window[0]) & (t <= window[1])
+        drift = None
+        if reference is not None:
+            q_up, drift = self._realign_drift(labels, q_up, in_window, reference)
         method, heading, details = self._heading(t, labels, q_up, in_window, gyro_rad_s, acc_m_s2)
         # the whole table pre-rotated: IK itself applies no heading correction
         q_g = _rotate_finite(correction_for_heading(heading), q_up)
@@ -198,15 +221,16 @@ class ImuCalibration(Stage):
             window_clipped=clipped, heading_method=method,
             heading_deg=self.heading_deg_, heading_details=details,
             sensor_to_opensim_rad=tuple(cfg.sensor_to_opensim_rad), offsets=offsets,
-            not_calibrated=skipped)
+            not_calibrated=skipped, drift_realignment=drift)
         return self
 
     # -- the steps of run -----------------------------------------------------------------
-    def _static_window(self, t, q_up, gyro_rad_s):
+    def _static_window(self, t, q_up, gyro_rad_s, given: bool = True):
         """``(window, detected, requested, clipped)``: the given window (checked) or one detected
-        from the angular rates (the gyroscope's, else the orientations' own)."""
+        from the angular rates (the gyroscope's, else the orientations' own); ``given=False``:
+        always detected (a reference segment's window)."""
         cfg = self.config
-        if cfg.calibration_window_s is not None:
+        if given and cfg.calibration_window_s is not None:
             window = check_window(t, cfg.calibration_window_s)
             requested = (float(cfg.calibration_window_s[0]), float(cfg.calibration_window_s[1]))
             clipped = window != requested
@@ -225,6 +249,56 @@ class ImuCalibration(Stage):
             search_s=cfg.static_search_s, smoothing_s=cfg.static_smoothing_s,
             margin_s=cfg.static_margin_s)
         return window, True, None, False
+
+    def _realign_drift(self, labels, q_up, in_window, reference):
+        """``(q_up, report)``: each sensor turned about ground vertical by its drift since the
+        reference's static window, relative to the base sensor's.
+
+        The sensors' static orientations in the two windows differ by ``Y(h + d_i)`` for the
+        same pose and mounting: ``h`` the subject's change of facing direction (shared), ``d_i``
+        sensor i's drift about the vertical (its twist about ground y); ``d_i - d_base`` is
+        removed from sensor i (``Y(-(d_i - d_base)) q_i``, on the Earth side, where drift acts).
+        """
+        cfg = self.config
+        ref_table, ref_gyro = reference
+        t_r = np.asarray(ref_table.time_s, dtype=float)
+        ref_labels = list(ref_table.labels)
+        q_r = _rotate_finite(euler_xyz_rotation(cfg.sensor_to_opensim_rad),
+                             np.asarray(ref_table.quaternions, dtype=float))
+        if ref_gyro is not None:
+            check_sensor_signals(len(t_r), ref_labels, gyro_rad_s=ref_gyro)
+        ref_window, _, _, _ = self._static_window(t_r, q_r, ref_gyro, given=False)
+        in_ref = (t_r >= ref_window[0]) & (t_r <= ref_window[1])
+        base = cfg.drift_base_imu
+        if base not in labels or base not in ref_labels:
+            raise ValidationError("the drift base sensor is missing", column="drift_base_imu",
+                                  expected=f"one of {sorted(set(labels) & set(ref_labels))}", actual=base)
+        twist, rest = {}, {}
+        for lab in labels:
+            if lab not in ref_labels:
+                continue
+            m_w = mean_quaternion(q_up[in_window, labels.index(lab)])
+            m_r = mean_quaternion(q_r[in_ref, ref_labels.index(lab)])
+            d = to_quaternion(to_rotation(m_w) * to_rotation(m_r).inv())[0]
+            twist[lab] = 2.0 * np.arctan2(d[2], d[0])  # swing-twist about ground y
+            rest[lab] = float(np.degrees((to_rotation(d) * correction_for_heading(twist[lab])).magnitude()[0]))
+        out = q_up.copy()
+        yaw_deg, kept = {}, []
+        for lab, a in twist.items():
+            delta = float(np.angle(np.exp(1j * (a - twist[base]))))
+            if lab != base and rest[lab] > cfg.drift_pose_tolerance_deg:
+                kept.append(lab)
+                log.warning("%s: static orientations differ by %.1f deg beyond a turn about the "
+                            "vertical: its drift is not removed", lab, rest[lab])
+                continue
+            yaw_deg[lab] = float(np.degrees(delta))
+            if lab != base:
+                j = labels.index(lab)
+                out[:, j] = _rotate_finite(correction_for_heading(delta), q_up[:, j])
+        report = {"reference_window_s": [float(ref_window[0]), float(ref_window[1])], "base_imu": base,
+                  "drift_deg": yaw_deg, "pose_difference_deg": rest, "not_realigned": kept,
+                  "not_in_reference": [lab for lab in labels if lab not in ref_labels]}
+        return out, report
 
     def _heading(self, t, labels, q_up, in_window, gyro_rad_s, acc_m_s2):
         """``(method, heading_rad, details)`` of the configured heading method (``auto`` resolved)."""

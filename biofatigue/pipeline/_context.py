@@ -66,17 +66,19 @@ def label_to_code() -> dict[str, str]:
     return {label: code for code, label in SENSOR_OPENSENSE_LABEL.items()}
 
 
-def sensor_signals(ctx: TrialContext, labels: list[str], time_s):
+def sensor_signals(ctx: TrialContext, labels: list[str], time_s, trial: Trial | None = None):
     """(T, S, 3) gyroscope and accelerometer of the labelled sensors at the orientation table's
     times ``time_s`` (the sensors may start or stop a few samples apart: the table covers their
-    common span), or (None, None) when a sensor is missing or does not cover those times."""
+    common span), or (None, None) when a sensor is missing or does not cover those times.
+    ``trial``: another segment's files (default the context's trial)."""
+    trial = trial or ctx.trial
     codes = label_to_code()
-    if not all(lab in codes and codes[lab] in ctx.trial.sensors for lab in labels):
+    if not all(lab in codes and codes[lab] in trial.sensors for lab in labels):
         return None, None
     time_s = np.asarray(time_s, dtype=float)
     gyr, acc = [], []
     for lab in labels:
-        rec = read_sensor_file(ctx.trial.sensor_file(codes[lab]), codes[lab])
+        rec = read_sensor_file(trial.sensor_file(codes[lab]), codes[lab])
         t = rec.time_s
         rows = np.clip(np.searchsorted(t, time_s - 0.25 / rec.sampling_rate_hz), 0, len(t) - 1)
         if np.max(np.abs(t[rows] - time_s)) > 0.25 / rec.sampling_rate_hz:

@@ -50,6 +50,7 @@ from biofatigue.events import ImuEventConfig, detect_strides, write_strides_csv,
 from biofatigue.parameters import GaitParametersConfig, GaitParameters
 from biofatigue.pipeline._context import StepOutcome, Step, TrialContext, label_to_code, sensor_signals
 from biofatigue.pipeline._ik_step import run_ik_step
+from biofatigue.pipeline._trials import Trial
 from biofatigue.io import write_orientations, read_orientations, read_table, write_table
 from biofatigue.model import load_model, write_model
 from biofatigue.provenance import write_json_atomic, atomic_path
@@ -156,13 +157,61 @@ def _orientation_run(ctx: TrialContext, p: OrientationParams) -> StepOutcome:
 
 
 # ------------------------------------------------------------------------------- calibration
+#: The segment of a visit's recording that a later segment's drift is measured from.
+_FIRST_SEGMENT = "control"
+
+
+def _drift_reference_trial(ctx: TrialContext, p: CalibrationConfig) -> Trial | None:
+    """The visit's first walking segment (its control walk), when ``drift_reference`` asks for
+    it and this trial is a later segment of the same raw recording; else None."""
+    tr = ctx.trial
+    if p.drift_reference != "first_segment" or tr.condition == _FIRST_SEGMENT or not tr.raw_folder:
+        return None
+    folder = Path(tr.folder).parent.parent / f"OG_{tr.visit}_{_FIRST_SEGMENT}" / tr.subject
+    if not folder.is_dir():
+        return None
+    present = tuple(c for c in tr.sensors if (folder / f"{c}.csv").is_file())
+    return dataclasses.replace(tr, condition=_FIRST_SEGMENT, folder=str(folder), sensors=present)
+
+
 def _calibration_inputs(ctx: TrialContext, p: CalibrationConfig) -> dict[str, Path]:
     files = {"orientations": ctx.path(ORIENTATIONS_FILE)}
     for code in ctx.trial.sensors:  # gyroscope/accelerometer: static window, walking heading
         files[f"sensor_{code}"] = ctx.trial.sensor_file(code)
+    ref = _drift_reference_trial(ctx, p)
+    if ref is not None:  # the drift reference: its cut files and the raw recording
+        for code in ref.sensors:
+            files[f"reference_{code}"] = ref.sensor_file(code)
+            raw = Path(ref.raw_folder) / f"{code}.csv"
+            if raw.is_file():
+                files[f"reference_raw_{code}"] = raw
     if ctx.base_model:
         files["base_model"] = Path(ctx.base_model)
     return files
+
+
+def _drift_reference(ctx: TrialContext, p: CalibrationConfig, table) -> tuple[Any, list[str]]:
+    """``((orientations, gyro) or None, notes)``: the first segment's device orientations of
+    this table's sensors, when every one of them is a device quaternion of the raw recording
+    (fused orientations restart with each cut file: no drift carries over to measure)."""
+    ref = _drift_reference_trial(ctx, p)
+    if ref is None:
+        return None, []
+    labels = list(table.labels)
+    fused = [lab for lab in labels if table.metadata.get(f"orientation_source_{lab}", "raw") != "raw"]
+    if fused:
+        return None, [f"drift not realigned: {', '.join(fused)} not the device's own quaternions"]
+    codes = label_to_code()
+    missing = [lab for lab in labels if codes.get(lab) not in ref.sensors]
+    if missing:
+        return None, [f"drift not realigned: {', '.join(missing)} absent from {ref.folder}"]
+    try:
+        result = sensor_orientations(ref.folder, [codes[lab] for lab in labels], source="raw")
+    except ValidationError as exc:
+        return None, [f"drift not realigned: the {_FIRST_SEGMENT} segment's orientations: {exc.reason}"]
+    ref_table = result.to_table().select(labels)
+    gyr, _ = sensor_signals(ctx, labels, ref_table.time_s, trial=ref)
+    return (ref_table, gyr), []
 
 
 def _body_context(ctx: TrialContext) -> dict[str, Any]:
@@ -181,7 +230,8 @@ def _calibration_run(ctx: TrialContext, p: CalibrationConfig) -> StepOutcome:
     if gyr is not None and gyr.shape[0] != len(table.time_s):
         gyr = acc = None  # different sample counts: let calibration work from orientations only
     model = load_model(ctx.base_model, height_cm=ctx.height_cm, mass_kg=ctx.mass_kg)
-    cal = ImuCalibration(p).run(table, model, gyro_rad_s=gyr, acc_m_s2=acc)
+    reference, ref_notes = _drift_reference(ctx, p, table)
+    cal = ImuCalibration(p).run(table, model, gyro_rad_s=gyr, acc_m_s2=acc, reference=reference)
     write_model(cal.model_, ctx.path(MODEL_FILE))
     write_orientations(ctx.path(GROUND_ORIENTATIONS_FILE), _without_adapter_keys(cal.orientations_))
     write_json_atomic(ctx.path(CALIBRATION_FILE),
@@ -190,6 +240,12 @@ def _calibration_run(ctx: TrialContext, p: CalibrationConfig) -> StepOutcome:
     notes = [f"static window {cal.window_s_[0]:.3f}-{cal.window_s_[1]:.3f} s"
              f" ({'detected' if cal.result_.window_detected else 'given'}), heading "
              f"{cal.heading_deg_:.2f} deg ({cal.result_.heading_method})"]
+    drift = cal.result_.drift_realignment
+    if drift is not None:
+        worst = max(drift["drift_deg"].items(), key=lambda kv: abs(kv[1]))
+        notes.append(f"heading drift since the {_FIRST_SEGMENT} segment removed (largest: "
+                     f"{worst[0]} {worst[1]:+.2f} deg relative to {drift['base_imu']})")
+    notes += ref_notes
     if ctx.height_cm is None or ctx.mass_kg is None:
         notes.append("no height/mass for this subject: model not scaled")
     warnings = [f"not calibrated: {', '.join(cal.result_.not_calibrated)}"] if cal.result_.not_calibrated else []
