@@ -170,3 +170,68 @@ def test_no_walk_after_the_window(clean_rec, cal_model, cal_motion):
     with pytest.raises(ValidationError, match="no stride"):
         ImuCalibration(CalibrationConfig(heading_method="walking", calibration_window_s=(0.0, 1.0))).run(
             cut, cal_model, **kw)
+
+
+def _drifted(table, drift_deg: dict[str, float], moved: dict[str, float] | None = None):
+    """The recording as a later segment would see it: each sensor's Earth frame turned by its
+    drift about Earth vertical (z, on the left); ``moved``: sensors re-strapped, turned about
+    their own x axis (on the right)."""
+    q = table.quaternions.copy()
+    for lab, d in drift_deg.items():
+        j = table.labels.index(lab)
+        r = Rotation.from_rotvec([0.0, 0.0, np.radians(d)]) * Rotation.from_quat(q[:, j], scalar_first=True)
+        q[:, j] = r.as_quat(scalar_first=True)
+    for lab, a in (moved or {}).items():
+        j = table.labels.index(lab)
+        r = Rotation.from_quat(q[:, j], scalar_first=True) * Rotation.from_rotvec([np.radians(a), 0.0, 0.0])
+        q[:, j] = r.as_quat(scalar_first=True)
+    return OrientationTable(table.time_s, list(table.labels), q)
+
+
+DRIFT_DEG = {"pelvis_imu": 1.0, "torso_imu": -2.0, "tibia_r_imu": 4.0, "tibia_l_imu": 0.5,
+             "calcn_r_imu": -3.0, "calcn_l_imu": 2.5}
+
+
+def test_drift_since_the_first_segment_is_removed_on_the_earth_side(clean_rec, cal_model):
+    """A later segment of the same recording, each sensor's Earth frame drifted about the
+    vertical: calibrated on its own, each drift ends up in that sensor's offset on its segment
+    (a turn about the segment's long axis); with the first segment as reference, each sensor's
+    drift relative to the sacrum's is found and removed, and the offsets are the first
+    segment's (the sacrum's own drift is shared and taken up by the heading)."""
+    rec, table = clean_rec
+    kw = dict(gyro_rad_s=rec.gyro_rad_s, acc_m_s2=rec.acc_m_s2)
+    later = _drifted(table, DRIFT_DEG)
+    first = ImuCalibration().run(table, cal_model, **kw).result_
+    alone = ImuCalibration().run(later, cal_model, **kw).result_
+    cal = ImuCalibration().run(later, cal_model, **kw, reference=(table, rec.gyro_rad_s))
+    drift = cal.result_.drift_realignment
+    assert drift["base_imu"] == "pelvis_imu" and not drift["not_realigned"]
+    shift = alone.heading_deg - first.heading_deg  # alone: the feet's drift moves the heading
+    for lab, d in DRIFT_DEG.items():
+        assert drift["drift_deg"][lab] == pytest.approx(d - DRIFT_DEG["pelvis_imu"], abs=0.05), lab
+        assert drift["pose_difference_deg"][lab] < 0.05
+        q_ref = first.offsets[lab]["quaternion_wxyz"]
+        assert angle_deg(cal.result_.offsets[lab]["quaternion_wxyz"], q_ref) < 0.05, lab
+        # calibrated alone: what the heading did not take up is in the offset
+        assert angle_deg(alone.offsets[lab]["quaternion_wxyz"], q_ref) == pytest.approx(abs(d - shift), abs=0.2), lab
+    assert alone.drift_realignment is None
+    assert cal.result_.heading_deg == pytest.approx(first.heading_deg + DRIFT_DEG["pelvis_imu"], abs=0.3)
+
+
+def test_a_sensor_moved_between_segments_keeps_its_own_calibration(clean_rec, cal_model):
+    rec, table = clean_rec
+    later = _drifted(table, DRIFT_DEG, moved={"tibia_l_imu": 12.0})
+    cal = ImuCalibration().run(later, cal_model, gyro_rad_s=rec.gyro_rad_s, acc_m_s2=rec.acc_m_s2,
+                               reference=(table, rec.gyro_rad_s))
+    drift = cal.result_.drift_realignment
+    assert drift["not_realigned"] == ["tibia_l_imu"]
+    assert drift["pose_difference_deg"]["tibia_l_imu"] == pytest.approx(12.0, abs=0.5)
+    assert "tibia_l_imu" not in drift["drift_deg"]
+    assert drift["drift_deg"]["tibia_r_imu"] == pytest.approx(3.0, abs=0.05)
+
+
+def test_drift_reference_is_validated():
+    with pytest.raises(ValidationError, match="drift reference"):
+        CalibrationConfig(drift_reference="previous")
+    with pytest.raises(ValidationError, match="drift_pose_tolerance_deg"):
+        CalibrationConfig(drift_pose_tolerance_deg=0.0)
