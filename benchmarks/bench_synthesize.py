@@ -7,16 +7,13 @@ RUN_DIR: a trained run (``biofatigue demo``'s ``OUT/run``). Without ``--source``
 ``.mot`` with real pelvis translations) so that the figure is for a walk of that length. Reported,
 per run, for the whole ``FatigueFusion.synthesize`` call and for its parts: the learned chain
 (tempo encode, surrogate ID, CVAE, 3CC-lambda, FusionAE, surrogate FD, stance blending) and the
-post-processing (tempo decode, model ranges, OpenSim forward kinematics of the feet for the
+post-processing (tempo decode, model ranges, the model's forward kinematics of the feet for the
 foot-skate measurement and fix). Model loading and file I/O are timed separately.
 
-Measured on the 2-core VM (65-s walk, 8329 frames at 128 Hz, one torch thread): 0.58 s = 112x
-real time (chain 0.46 s, post-processing 0.12 s) in the least loaded of three runs, with a 1-min
-load average of 5.5 from other work; the code before the whole-array stance steps, the
-unit-knot spline and the out= RK4 loop took 0.71 s (91x) in the same session (0.71 s, 92x, idle).
-Under heavier load both take up to 1.6x longer; their CPU times keep a ratio of 0.75-0.85.
-Later runs on the idle VM: 0.75-0.87 s (75-86x) with one thread, 84x with two; the latest
-0.99 s (66x) with one and 0.85 s (76x) with two: the 100x goal holds in the best runs only.
+Measured on the 2-core VM (65-s walk, 8329 frames at 128 Hz), idle, the main job's run of
+bf566b0, median of 5: 0.539 s = 121x real time with one torch thread (chain 0.431 s), 0.509 s =
+128x with two. The VM's speed varies up to 1.6x between runs of the same code: earlier idle runs
+gave 66-86x (one thread) and 76-84x (two); see benchmarks/README.md.
 """
 
 from __future__ import annotations
@@ -80,7 +77,7 @@ def main() -> None:
     print(f"model loading {t_load:.2f} s; reading the source, its model and events {t_src:.2f} s")
     print(f"synthesize (median of {args.repeat}): {tot:.3f} s = {walk_s / tot:.0f}x real time")
     print(f"  learned chain and blending: {ch:.3f} s = {walk_s / ch:.0f}x real time")
-    print(f"  post-processing (tempo decode, ranges, OpenSim FK of the feet, skate fix): {tot - ch:.3f} s")
+    print(f"  post-processing (tempo decode, ranges, forward kinematics of the feet, skate fix): {tot - ch:.3f} s")
     print("goal: >= 100x real time on the CPU")
 
 
