@@ -90,10 +90,17 @@ def _lowpass(text: str) -> float | None:
               help="Coordinates the model locks that IK should free anyway (e.g. "
                    "subtalar_angle_r,subtalar_angle_l). Default: the model's locked coordinates "
                    "stay locked, as in OpenSim's own IK; the IK report lists them.")
+@click.option("--drift-reference", type=click.Path(exists=True, path_type=Path), default=None,
+              help="An earlier segment of the same recording (Physilog folder or OpenSense .sto, "
+                   "starting with the same standing pose, sensors not moved since), e.g. the "
+                   "visit's control walk for its fatigued walk: each sensor's heading drift since "
+                   "that segment's static window is removed before calibrating. Default: the "
+                   "trial is calibrated on its own.")
 def ik(orientations: Path, out: Path, model: Path | None, height_cm: float | None,
        mass_kg: float | None, calibration_window: str | None, sensor_to_opensim: str | None,
        base_imu: str | None, base_heading_axis: str | None, engine: str | None,
-       accuracy: float | None, thighless: str | None, unlock: str | None) -> None:
+       accuracy: float | None, thighless: str | None, unlock: str | None,
+       drift_reference: Path | None) -> None:
     """Calibrate and run IMU inverse kinematics on one trial.
 
     ORIENTATIONS is an OpenSense quaternion table (.sto; columns named <body>_imu, e.g.
@@ -102,9 +109,11 @@ def ik(orientations: Path, out: Path, model: Path | None, height_cm: float | Non
     """
     from biofatigue.pipeline import ik_outputs, run_ik_command  # lazy: --help imports every command module
 
-    inputs = {"orientations": orientations, "model": model}
+    inputs = {"orientations": orientations, "model": model, "drift reference": drift_reference}
     if orientations.is_dir():
         inputs.update(sensor_files(orientations))
+    if drift_reference is not None and drift_reference.is_dir():
+        inputs.update({f"reference {k}": v for k, v in sensor_files(drift_reference).items()})
     refuse_overwrites(inputs, ik_outputs(out))
     check_body(height_cm, mass_kg)
     in_range("--accuracy", accuracy, 0.0, 1.0, low_open=True)
@@ -114,7 +123,8 @@ def ik(orientations: Path, out: Path, model: Path | None, height_cm: float | Non
                             calibration_window_s=window, sensor_to_opensim_rad=s2o,
                             base_imu=base_imu, base_heading_axis=base_heading_axis,
                             accuracy=accuracy, thighless=thighless, engine=engine,
-                            unlock=tuple(c.strip() for c in (unlock or "").split(",") if c.strip()))
+                            unlock=tuple(c.strip() for c in (unlock or "").split(",") if c.strip()),
+                            drift_reference=drift_reference)
     _record(out, "ik", config)
     if config.get("calibration_window_clipped"):
         t0, t1 = config["calibration_window_used_s"]
@@ -124,6 +134,15 @@ def ik(orientations: Path, out: Path, model: Path | None, height_cm: float | Non
         click.echo("kept locked as the model says: " + ", ".join(config["model_locked_kept"]))
     if config.get("unlocked"):
         click.echo("freed on request: " + ", ".join(config["unlocked"]))
+    drift = config.get("drift_realignment")
+    if drift and "skipped" in drift:
+        click.echo(f"heading drift not removed: {drift['skipped']}")
+    elif drift:
+        click.echo("heading drift since the reference removed (deg, relative to "
+                   f"{drift['base_imu']}): " + ", ".join(f"{k} {v:+.2f}" for k, v in drift["drift_deg"].items()
+                                                          if k != drift["base_imu"]))
+        if drift["not_realigned"]:
+            click.echo("moved or another pose, calibrated on their own: " + ", ".join(drift["not_realigned"]))
     click.echo(f"wrote {out}")
 
 

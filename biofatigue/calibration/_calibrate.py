@@ -206,7 +206,11 @@ class ImuCalibration(Stage):
         in_window = (t >= window[0]) & (t <= window[1])
         drift = None
         if reference is not None:
-            q_up, drift = self._realign_drift(labels, q_up, in_window, reference)
+            try:
+                q_up, drift = self._realign_drift(labels, q_up, in_window, reference)
+            except ValidationError as exc:  # e.g. no static window in the reference segment
+                log.warning("heading drift not removed: %s", exc)
+                drift = {"skipped": str(exc)}
         method, heading, details = self._heading(t, labels, q_up, in_window, gyro_rad_s, acc_m_s2)
         # the whole table pre-rotated: IK itself applies no heading correction
         q_g = _rotate_finite(correction_for_heading(heading), q_up)
@@ -273,12 +277,18 @@ class ImuCalibration(Stage):
         if base not in labels or base not in ref_labels:
             raise ValidationError("the drift base sensor is missing", column="drift_base_imu",
                                   expected=f"one of {sorted(set(labels) & set(ref_labels))}", actual=base)
-        twist, rest = {}, {}
+        twist, rest, unusable = {}, {}, []
         for lab in labels:
             if lab not in ref_labels:
                 continue
-            m_w = mean_quaternion(q_up[in_window, labels.index(lab)])
-            m_r = mean_quaternion(q_r[in_ref, ref_labels.index(lab)])
+            try:
+                m_w = mean_quaternion(q_up[in_window, labels.index(lab)])
+                m_r = mean_quaternion(q_r[in_ref, ref_labels.index(lab)])
+            except ValidationError:  # no finite sample in one of the windows
+                if lab == base:
+                    raise
+                unusable.append(lab)
+                continue
             d = to_quaternion(to_rotation(m_w) * to_rotation(m_r).inv())[0]
             twist[lab] = 2.0 * np.arctan2(d[2], d[0])  # swing-twist about ground y
             rest[lab] = float(np.degrees((to_rotation(d) * correction_for_heading(twist[lab])).magnitude()[0]))
@@ -296,7 +306,7 @@ class ImuCalibration(Stage):
                 j = labels.index(lab)
                 out[:, j] = _rotate_finite(correction_for_heading(delta), q_up[:, j])
         report = {"reference_window_s": [float(ref_window[0]), float(ref_window[1])], "base_imu": base,
-                  "drift_deg": yaw_deg, "pose_difference_deg": rest, "not_realigned": kept,
+                  "drift_deg": yaw_deg, "pose_difference_deg": rest, "not_realigned": kept + unusable,
                   "not_in_reference": [lab for lab in labels if lab not in ref_labels]}
         return out, report
 

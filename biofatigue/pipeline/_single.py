@@ -41,6 +41,14 @@ def _folder_orientations(folder: Path):
     return result.to_table(), gyr, acc, {"sensors": present, "orientation_sources": sources}
 
 
+def _orientations(src: Path):
+    """``(table, gyro, acc, info)`` of a Physilog folder or an OpenSense table (no signals)."""
+    if src.is_dir():
+        return _folder_orientations(src)
+    table = read_orientations(src)
+    return table, None, None, {"labels": list(table.labels)}
+
+
 def ik_outputs(out: str | PathLike) -> dict[str, Path]:
     """Every file :func:`run_ik_command` writes for the output ``out``.
 
@@ -70,8 +78,13 @@ def run_ik_command(orientations: str | PathLike, out: str | PathLike, *, model=N
                    sensor_to_opensim_rad: tuple[float, float, float] | None = None,
                    base_imu: str | None = None, base_heading_axis: str | None = None,
                    accuracy: float | None = None, thighless: str | None = None,
-                   unlock: tuple[str, ...] = (), engine: str | None = None) -> dict[str, Any]:
+                   unlock: tuple[str, ...] = (), engine: str | None = None,
+                   drift_reference: str | PathLike | None = None) -> dict[str, Any]:
     """Calibrate the model on the static window and solve IK; write ``out`` (+ model, reports).
+
+    ``drift_reference``: an earlier segment of the same recording (a Physilog folder or an
+    OpenSense table, starting with the same standing pose): each sensor's heading drift since
+    its static window is removed before calibrating (``CalibrationConfig.drift_reference``).
 
     Writes ``out`` (coordinates, degrees), ``<out stem>.osim`` (calibrated model),
     ``<out stem>_calibration.json``, ``<out stem>_report.json`` and
@@ -82,11 +95,15 @@ def run_ik_command(orientations: str | PathLike, out: str | PathLike, *, model=N
     if out.suffix.lower() not in (".mot", ".sto"):
         raise ValidationError("IK output must be a .mot file", path=out, expected=".mot",
                               actual=out.suffix or "no suffix")
-    if src.is_dir():
-        table, gyr, acc, info = _folder_orientations(src)
-    else:
-        table, gyr, acc = read_orientations(src), None, None
-        info = {"labels": list(table.labels)}
+    table, gyr, acc, info = _orientations(src)
+    reference = None
+    if drift_reference is not None:
+        ref_table, ref_gyr, _, _ = _orientations(Path(drift_reference))
+        missing = [lab for lab in table.labels if lab not in ref_table.labels]
+        if missing:
+            raise ValidationError("the drift reference lacks sensors of the trial", path=drift_reference,
+                                  column="--drift-reference", expected=list(table.labels), actual=missing)
+        reference = (ref_table, ref_gyr)
     cal_kwargs: dict[str, Any] = {}
     if calibration_window_s is not None:
         cal_kwargs["calibration_window_s"] = tuple(calibration_window_s)
@@ -105,6 +122,8 @@ def run_ik_command(orientations: str | PathLike, out: str | PathLike, *, model=N
                                   "gives the walking direction)", column="--base-heading-axis",
                                   expected="--base-imu LABEL as well", actual=base_heading_axis)
         cal_kwargs["base_heading_axis"] = base_heading_axis
+    if drift_reference is not None:
+        cal_kwargs["drift_reference"] = "first_segment"
     cal_config = CalibrationConfig(**cal_kwargs)
     ik_options = {k: v for k, v in (("accuracy", accuracy), ("thighless", thighless), ("engine", engine))
                   if v is not None}
@@ -112,7 +131,7 @@ def run_ik_command(orientations: str | PathLike, out: str | PathLike, *, model=N
         ik_options["unlock"] = tuple(unlock)
     ik_config = IKConfig(**ik_options)  # validates both before any work (names the option)
     base = load_model(None if model is None else Path(model), height_cm=height_cm, mass_kg=mass_kg)
-    cal = ImuCalibration(cal_config).run(table, base, gyro_rad_s=gyr, acc_m_s2=acc)
+    cal = ImuCalibration(cal_config).run(table, base, gyro_rad_s=gyr, acc_m_s2=acc, reference=reference)
     ik = InverseKinematics(ik_config).run(cal.model_, cal.orientations_, gyro_rad_s=gyr,
                                           acc_m_s2=acc, static_window_s=cal.window_s_)
     paths = ik_outputs(out)
@@ -133,4 +152,6 @@ def run_ik_command(orientations: str | PathLike, out: str | PathLike, *, model=N
             "calibration_window_clipped": bool(cal.result_.window_clipped),
             "failed_frames": int(ik.report_["failed_frames"]), "engine": ik.report_["engine"],
             "model_locked_kept": list(ik.report_["model_locked_kept"]),
-            "unlocked": list(ik.report_["unlocked"]), **info}
+            "unlocked": list(ik.report_["unlocked"]),
+            "drift_reference": None if drift_reference is None else str(drift_reference),
+            "drift_realignment": cal.result_.drift_realignment, **info}

@@ -241,7 +241,9 @@ def _calibration_run(ctx: TrialContext, p: CalibrationConfig) -> StepOutcome:
              f" ({'detected' if cal.result_.window_detected else 'given'}), heading "
              f"{cal.heading_deg_:.2f} deg ({cal.result_.heading_method})"]
     drift = cal.result_.drift_realignment
-    if drift is not None:
+    if drift is not None and "skipped" in drift:
+        notes.append(f"heading drift since the {_FIRST_SEGMENT} segment not removed: {drift['skipped']}")
+    elif drift is not None:
         worst = max(drift["drift_deg"].items(), key=lambda kv: abs(kv[1]))
         notes.append(f"heading drift since the {_FIRST_SEGMENT} segment removed (largest: "
                      f"{worst[0]} {worst[1]:+.2f} deg relative to {drift['base_imu']})")

@@ -235,3 +235,15 @@ def test_drift_reference_is_validated():
         CalibrationConfig(drift_reference="previous")
     with pytest.raises(ValidationError, match="drift_pose_tolerance_deg"):
         CalibrationConfig(drift_pose_tolerance_deg=0.0)
+
+
+def test_a_reference_without_a_static_window_leaves_the_drift_and_says_why(clean_rec, cal_model):
+    rec, table = clean_rec
+    walking = table.time_s > 2.5
+    ref = OrientationTable(table.time_s[walking], list(table.labels), table.quaternions[walking])
+    alone = ImuCalibration().run(table, cal_model, gyro_rad_s=rec.gyro_rad_s, acc_m_s2=rec.acc_m_s2)
+    cal = ImuCalibration().run(table, cal_model, gyro_rad_s=rec.gyro_rad_s, acc_m_s2=rec.acc_m_s2,
+                               reference=(ref, rec.gyro_rad_s[walking]))
+    assert "static" in cal.result_.drift_realignment["skipped"]
+    for lab in rec.labels:
+        assert cal.result_.offsets[lab] == alone.result_.offsets[lab]

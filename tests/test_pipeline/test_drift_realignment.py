@@ -58,13 +58,18 @@ def _walk_error_deg(dataset: Path, run: Path, condition: str) -> float:
     return float(np.mean(np.abs(d)))
 
 
-def test_fatigue_segment_ik_is_as_good_as_the_control_segments(drifting_dataset, tmp_path):
+@pytest.fixture(scope="module")
+def realigned_run(drifting_dataset, tmp_path_factory) -> Path:
+    return _preprocess(drifting_dataset, tmp_path_factory.mktemp("realigned") / "run")
+
+
+def test_fatigue_segment_ik_is_as_good_as_the_control_segments(drifting_dataset, realigned_run, tmp_path):
     own = tmp_path / "own.toml"
     text = pipeline_file("duo_gait").read_text(encoding="utf-8")
     assert 'drift_reference = "first_segment"' in text
     own.write_text(text.replace('drift_reference = "first_segment"', 'drift_reference = "none"'),
                    encoding="utf-8")
-    realigned = _preprocess(drifting_dataset, tmp_path / "realigned")
+    realigned = realigned_run
     alone = _preprocess(drifting_dataset, tmp_path / "alone", own)
 
     cal = json.loads((realigned / "sub_01" / "st_fatigue" / "calibration.json").read_text())
@@ -84,3 +89,36 @@ def test_fatigue_segment_ik_is_as_good_as_the_control_segments(drifting_dataset,
     # control walk's error is the drift within it, 5x the preset's)
     assert fatigue < 0.6 * fatigue_alone, (control, fatigue, fatigue_alone)
     assert fatigue < control + 0.25, (control, fatigue, fatigue_alone)
+
+
+def test_single_trial_ik_with_a_drift_reference(drifting_dataset, realigned_run, tmp_path):
+    """``biofatigue ik FATIGUE_FOLDER --drift-reference CONTROL_FOLDER`` as a user runs it gives
+    the pipeline's joint angles; a reference without one of the trial's sensors is refused."""
+    import shutil
+    import subprocess
+
+    interim = drifting_dataset / "interim"
+    cal = json.loads((realigned_run / "sub_01" / "st_fatigue" / "calibration.json").read_text())
+    out = tmp_path / "fatigue.mot"
+    args = [str(BIN), "-q", "ik", str(interim / "OG_st_fatigue" / "sub_01"), "--out", str(out),
+            "--drift-reference", str(interim / "OG_st_control" / "sub_01"),
+            "--height-cm", str(cal["height_cm"]), "--mass-kg", str(cal["mass_kg"]),
+            "--unlock", "subtalar_angle_r,subtalar_angle_l"]
+    done = subprocess.run(args, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stdout + done.stderr
+    assert "heading drift since the reference removed" in done.stdout
+    ours = read_table(out).data
+    pipeline = read_table(realigned_run / "sub_01" / "st_fatigue" / "ik.mot").data
+    np.testing.assert_allclose(ours[list(COORDS)].to_numpy(), pipeline[list(COORDS)].to_numpy(), atol=1e-9)
+    record = json.loads(out.with_name("fatigue_calibration.json").read_text())
+    assert record["drift_realignment"]["drift_deg"] == cal["drift_realignment"]["drift_deg"]
+
+    partial = tmp_path / "reference"
+    shutil.copytree(interim / "OG_st_control" / "sub_01", partial)
+    (partial / "RL.csv").unlink()
+    bad = subprocess.run([str(BIN), "-q", "ik", str(interim / "OG_st_fatigue" / "sub_01"),
+                          "--out", str(tmp_path / "bad.mot"), "--drift-reference", str(partial)],
+                         capture_output=True, text=True, timeout=300)
+    assert bad.returncode != 0
+    assert "drift reference lacks sensors" in bad.stderr and "tibia_r_imu" in bad.stderr
+    assert not (tmp_path / "bad.mot").exists()
