@@ -134,6 +134,8 @@ def ik(orientations: Path, out: Path, model: Path | None, height_cm: float | Non
         click.echo("kept locked as the model says: " + ", ".join(config["model_locked_kept"]))
     if config.get("unlocked"):
         click.echo("freed on request: " + ", ".join(config["unlocked"]))
+    from biofatigue.calibration import DRIFT_LEFT_AS_IS
+
     drift = config.get("drift_realignment")
     if drift and "skipped" in drift:
         click.echo(f"heading drift not removed: {drift['skipped']}")
@@ -141,8 +143,9 @@ def ik(orientations: Path, out: Path, model: Path | None, height_cm: float | Non
         click.echo("heading drift since the reference removed (deg, relative to "
                    f"{drift['base_imu']}): " + ", ".join(f"{k} {v:+.2f}" for k, v in drift["drift_deg"].items()
                                                           if k != drift["base_imu"]))
-        if drift["not_realigned"]:
-            click.echo("moved or another pose, calibrated on their own: " + ", ".join(drift["not_realigned"]))
+        for key, what in DRIFT_LEFT_AS_IS.items():
+            if drift[key]:
+                click.echo(f"drift not removed ({what}): " + ", ".join(drift[key]))
     click.echo(f"wrote {out}")
 
 

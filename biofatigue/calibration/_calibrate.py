@@ -39,6 +39,9 @@ PHYSILOG_SENSOR_TO_OPENSIM_RAD: tuple[float, float, float] = (-np.pi / 2, 0.0, 0
 
 HEADING_METHODS = ("auto", "walking", "base_axis", "none")
 DRIFT_REFERENCES = ("none", "first_segment")
+#: The drift report's lists of sensors whose drift was left as it was, and why.
+DRIFT_LEFT_AS_IS = {"not_realigned": "moved, or another pose", "no_finite_sample": "no finite sample in a static window",
+                    "not_in_reference": "not in the reference segment"}
 _WRITER_KEYS = ("DataType", "version", "OpenSimVersion", "inDegrees", "nRows", "nColumns", "header")
 
 
@@ -74,6 +77,21 @@ class CalibrationConfig:
         a turn of ``heading_max_turn_deg``; stance = angular rate below ``zupt_gyro_rad_s`` (or
         1.2 x the walk's 20th percentile, whichever is larger) and specific force within
         ``zupt_acc_tolerance_m_s2`` of g.
+    drift_reference
+        ``first_segment``: a later segment of one continuous recording (DUO-GAIT's fatigued
+        walk, cut from the visit's recording after the control walk) gets each sensor's
+        Earth-frame heading drift since the recording's first segment removed before calibrating
+        (measured between the two static windows; :meth:`ImuCalibration.run`'s ``reference``,
+        which the pipeline step supplies); ``none``: every segment calibrated on its own, as
+        OpenSense does.
+    drift_pose_tolerance_deg
+        A sensor whose two static orientations differ by more than this beyond a turn about the
+        vertical (tilted: the poses differ, or it was moved) is left as it is, and listed; the
+        base sensor beyond it: no drift is removed. A sensor turned about the vertical between
+        the segments (a strap slipping about the shank, a foot placed at another angle) cannot
+        be told from drift: the reference assumes the sensors were not moved.
+    drift_base_imu
+        The sensor the others' drift is measured against (the heading then takes up its own).
     """
 
     sensor_to_opensim_rad: tuple[float, float, float] = PHYSILOG_SENSOR_TO_OPENSIM_RAD
@@ -292,6 +310,11 @@ class ImuCalibration(Stage):
             d = to_quaternion(to_rotation(m_w) * to_rotation(m_r).inv())[0]
             twist[lab] = 2.0 * np.arctan2(d[2], d[0])  # swing-twist about ground y
             rest[lab] = float(np.degrees((to_rotation(d) * correction_for_heading(twist[lab])).magnitude()[0]))
+        if rest[base] > cfg.drift_pose_tolerance_deg:  # every other sensor is aligned to it
+            raise ValidationError("the drift base sensor's two static orientations differ beyond a "
+                                  "turn about the vertical (moved, or another pose)", column=base,
+                                  expected=f"<= {cfg.drift_pose_tolerance_deg:g} deg",
+                                  actual=f"{rest[base]:.1f} deg")
         out = q_up.copy()
         yaw_deg, kept = {}, []
         for lab, a in twist.items():
@@ -306,7 +329,8 @@ class ImuCalibration(Stage):
                 j = labels.index(lab)
                 out[:, j] = _rotate_finite(correction_for_heading(delta), q_up[:, j])
         report = {"reference_window_s": [float(ref_window[0]), float(ref_window[1])], "base_imu": base,
-                  "drift_deg": yaw_deg, "pose_difference_deg": rest, "not_realigned": kept + unusable,
+                  "drift_deg": yaw_deg, "pose_difference_deg": rest, "not_realigned": kept,
+                  "no_finite_sample": unusable,
                   "not_in_reference": [lab for lab in labels if lab not in ref_labels]}
         return out, report
 

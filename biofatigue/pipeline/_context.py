@@ -66,6 +66,14 @@ def label_to_code() -> dict[str, str]:
     return {label: code for code, label in SENSOR_OPENSENSE_LABEL.items()}
 
 
+def fused_labels(table) -> list[str]:
+    """Labels of an orientation table whose orientations were fused from gyroscope and
+    accelerometer (``orientation_source_<label>`` in its metadata) rather than read as the
+    device's own quaternions; a table without that metadata (an OpenSense file) has none."""
+    return [lab for lab in table.labels
+            if table.metadata.get(f"orientation_source_{lab}", "raw") != "raw"]
+
+
 def sensor_signals(ctx: TrialContext, labels: list[str], time_s, trial: Trial | None = None):
     """(T, S, 3) gyroscope and accelerometer of the labelled sensors at the orientation table's
     times ``time_s`` (the sensors may start or stop a few samples apart: the table covers their

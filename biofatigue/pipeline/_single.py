@@ -16,6 +16,7 @@ from biofatigue.calibration import CalibrationConfig, ImuCalibration
 from biofatigue.ik import IKConfig, InverseKinematics
 from biofatigue.io import read_orientations
 from biofatigue.model import load_model, write_model
+from biofatigue.pipeline._context import fused_labels
 from biofatigue.provenance import atomic_path, write_json_atomic
 
 
@@ -99,10 +100,13 @@ def run_ik_command(orientations: str | PathLike, out: str | PathLike, *, model=N
     reference = None
     if drift_reference is not None:
         ref_table, ref_gyr, _, _ = _orientations(Path(drift_reference))
-        missing = [lab for lab in table.labels if lab not in ref_table.labels]
-        if missing:
-            raise ValidationError("the drift reference lacks sensors of the trial", path=drift_reference,
-                                  column="--drift-reference", expected=list(table.labels), actual=missing)
+        for path, t in ((src, table), (Path(drift_reference), ref_table)):
+            fused = fused_labels(t)
+            if fused:  # fused orientations restart with each file: no drift carries over
+                raise ValidationError("--drift-reference needs the device's own quaternions of one "
+                                      "recording (a cut file joined with its raw recording, or the "
+                                      "raw export itself)", path=path, column=", ".join(fused),
+                                      expected="device quaternions", actual="fused with ahrs")
         reference = (ref_table, ref_gyr)
     cal_kwargs: dict[str, Any] = {}
     if calibration_window_s is not None:

@@ -17,7 +17,7 @@ from pathlib import Path
 from typing import Any
 
 
-from biofatigue.calibration import CalibrationConfig, ImuCalibration
+from biofatigue.calibration import DRIFT_LEFT_AS_IS, CalibrationConfig, ImuCalibration
 from biofatigue.core.layout import (  # noqa: F401  (the trial folder's names, used by the steps)
     CALIBRATION_FILE,
     GROUND_ORIENTATIONS_FILE,
@@ -48,7 +48,8 @@ from biofatigue.dynamics import (
 from biofatigue.errors import ValidationError
 from biofatigue.events import ImuEventConfig, detect_strides, write_strides_csv, read_strides_csv
 from biofatigue.parameters import GaitParametersConfig, GaitParameters
-from biofatigue.pipeline._context import StepOutcome, Step, TrialContext, label_to_code, sensor_signals
+from biofatigue.pipeline._context import (StepOutcome, Step, TrialContext, fused_labels, label_to_code,
+                                          sensor_signals)
 from biofatigue.pipeline._ik_step import run_ik_step
 from biofatigue.pipeline._trials import Trial
 from biofatigue.io import write_orientations, read_orientations, read_table, write_table
@@ -161,24 +162,27 @@ def _orientation_run(ctx: TrialContext, p: OrientationParams) -> StepOutcome:
 _FIRST_SEGMENT = "control"
 
 
-def _drift_reference_trial(ctx: TrialContext, p: CalibrationConfig) -> Trial | None:
-    """The visit's first walking segment (its control walk), when ``drift_reference`` asks for
-    it and this trial is a later segment of the same raw recording; else None."""
+def _drift_reference_trial(ctx: TrialContext, p: CalibrationConfig) -> tuple[Trial | None, str]:
+    """``(trial, why not)``: the visit's first walking segment (its control walk), when
+    ``drift_reference`` asks for it and this trial is a later segment of the same raw
+    recording; else None and the reason ("" when none was asked for)."""
     tr = ctx.trial
-    if p.drift_reference != "first_segment" or tr.condition == _FIRST_SEGMENT or not tr.raw_folder:
-        return None
+    if p.drift_reference != "first_segment" or tr.condition == _FIRST_SEGMENT:
+        return None, ""
+    if not tr.raw_folder:
+        return None, "no raw recording of this visit (the cut files' orientations restart with each file)"
     folder = Path(tr.folder).parent.parent / f"OG_{tr.visit}_{_FIRST_SEGMENT}" / tr.subject
     if not folder.is_dir():
-        return None
+        return None, f"no {_FIRST_SEGMENT} segment of this visit ({folder})"
     present = tuple(c for c in tr.sensors if (folder / f"{c}.csv").is_file())
-    return dataclasses.replace(tr, condition=_FIRST_SEGMENT, folder=str(folder), sensors=present)
+    return dataclasses.replace(tr, condition=_FIRST_SEGMENT, folder=str(folder), sensors=present), ""
 
 
 def _calibration_inputs(ctx: TrialContext, p: CalibrationConfig) -> dict[str, Path]:
     files = {"orientations": ctx.path(ORIENTATIONS_FILE)}
     for code in ctx.trial.sensors:  # gyroscope/accelerometer: static window, walking heading
         files[f"sensor_{code}"] = ctx.trial.sensor_file(code)
-    ref = _drift_reference_trial(ctx, p)
+    ref, _ = _drift_reference_trial(ctx, p)
     if ref is not None:  # the drift reference: its cut files and the raw recording
         for code in ref.sensors:
             files[f"reference_{code}"] = ref.sensor_file(code)
@@ -194,17 +198,14 @@ def _drift_reference(ctx: TrialContext, p: CalibrationConfig, table) -> tuple[An
     """``((orientations, gyro) or None, notes)``: the first segment's device orientations of
     this table's sensors, when every one of them is a device quaternion of the raw recording
     (fused orientations restart with each cut file: no drift carries over to measure)."""
-    ref = _drift_reference_trial(ctx, p)
+    ref, why = _drift_reference_trial(ctx, p)
     if ref is None:
-        return None, []
-    labels = list(table.labels)
-    fused = [lab for lab in labels if table.metadata.get(f"orientation_source_{lab}", "raw") != "raw"]
+        return None, [f"drift not realigned: {why}"] if why else []
+    fused = fused_labels(table)
     if fused:
         return None, [f"drift not realigned: {', '.join(fused)} not the device's own quaternions"]
     codes = label_to_code()
-    missing = [lab for lab in labels if codes.get(lab) not in ref.sensors]
-    if missing:
-        return None, [f"drift not realigned: {', '.join(missing)} absent from {ref.folder}"]
+    labels = [lab for lab in table.labels if codes.get(lab) in ref.sensors]  # the rest: not_in_reference
     try:
         result = sensor_orientations(ref.folder, [codes[lab] for lab in labels], source="raw")
     except ValidationError as exc:
@@ -247,6 +248,9 @@ def _calibration_run(ctx: TrialContext, p: CalibrationConfig) -> StepOutcome:
         worst = max(drift["drift_deg"].items(), key=lambda kv: abs(kv[1]))
         notes.append(f"heading drift since the {_FIRST_SEGMENT} segment removed (largest: "
                      f"{worst[0]} {worst[1]:+.2f} deg relative to {drift['base_imu']})")
+        for key, what in DRIFT_LEFT_AS_IS.items():
+            if drift[key]:
+                notes.append(f"drift not removed ({what}): {', '.join(drift[key])}")
     notes += ref_notes
     if ctx.height_cm is None or ctx.mass_kg is None:
         notes.append("no height/mass for this subject: model not scaled")

@@ -218,16 +218,68 @@ def test_drift_since_the_first_segment_is_removed_on_the_earth_side(clean_rec, c
     assert cal.result_.heading_deg == pytest.approx(first.heading_deg + DRIFT_DEG["pelvis_imu"], abs=0.3)
 
 
+def _turn_between(cal, other, lab: str) -> float:
+    """Angle (deg) about ground vertical between two calibrations' ground orientations of ``lab``
+    (mean over the recording); the rest of the rotation must be nil."""
+    j = cal.orientations_.labels.index(lab)
+    r = (Rotation.from_quat(cal.orientations_.quaternions[:, j], scalar_first=True)
+         * Rotation.from_quat(other.orientations_.quaternions[:, j], scalar_first=True).inv())
+    v = r.as_rotvec(degrees=True)
+    assert np.abs(v[:, [0, 2]]).max() < 1e-6 and np.ptp(v[:, 1]) < 1e-6
+    return float(v[:, 1].mean())
+
+
 def test_a_sensor_moved_between_segments_keeps_its_own_calibration(clean_rec, cal_model):
+    """Tilted 12 deg between the segments: listed and left as it was (it differs from the
+    calibration without a reference by the two headings' difference only); the others realigned."""
     rec, table = clean_rec
+    kw = dict(gyro_rad_s=rec.gyro_rad_s, acc_m_s2=rec.acc_m_s2)
     later = _drifted(table, DRIFT_DEG, moved={"tibia_l_imu": 12.0})
-    cal = ImuCalibration().run(later, cal_model, gyro_rad_s=rec.gyro_rad_s, acc_m_s2=rec.acc_m_s2,
-                               reference=(table, rec.gyro_rad_s))
+    alone = ImuCalibration().run(later, cal_model, **kw)
+    cal = ImuCalibration().run(later, cal_model, **kw, reference=(table, rec.gyro_rad_s))
     drift = cal.result_.drift_realignment
     assert drift["not_realigned"] == ["tibia_l_imu"]
     assert drift["pose_difference_deg"]["tibia_l_imu"] == pytest.approx(12.0, abs=0.5)
     assert "tibia_l_imu" not in drift["drift_deg"]
     assert drift["drift_deg"]["tibia_r_imu"] == pytest.approx(3.0, abs=0.05)
+    headings = alone.heading_deg_ - cal.heading_deg_
+    assert _turn_between(cal, alone, "tibia_l_imu") == pytest.approx(headings, abs=1e-6)
+    assert _turn_between(cal, alone, "tibia_r_imu") == pytest.approx(headings - 3.0, abs=0.05)
+
+
+def test_drift_reference_window_is_detected_even_when_the_trial_window_is_given(clean_rec, cal_model):
+    rec, table = clean_rec
+    kw = dict(gyro_rad_s=rec.gyro_rad_s, acc_m_s2=rec.acc_m_s2)
+    detected = ImuCalibration().run(table, cal_model, **kw).window_s_
+    cal = ImuCalibration(CalibrationConfig(calibration_window_s=(0.5, 1.5))).run(
+        _drifted(table, DRIFT_DEG), cal_model, **kw, reference=(table, rec.gyro_rad_s))
+    assert cal.window_s_ == pytest.approx((0.5, 1.5), abs=0.02)
+    assert cal.result_.drift_realignment["reference_window_s"] == list(detected)
+    assert cal.result_.drift_realignment["drift_deg"]["calcn_r_imu"] == pytest.approx(-4.0, abs=0.05)
+
+
+def test_a_sensor_missing_from_the_reference_is_left_and_listed(clean_rec, cal_model):
+    rec, table = clean_rec
+    kw = dict(gyro_rad_s=rec.gyro_rad_s, acc_m_s2=rec.acc_m_s2)
+    keep = [lab for lab in table.labels if lab != "calcn_l_imu"]
+    ref = table.select(keep)
+    later = _drifted(table, DRIFT_DEG)
+    alone = ImuCalibration().run(later, cal_model, **kw)
+    cal = ImuCalibration().run(later, cal_model, **kw,
+                               reference=(ref, rec.gyro_rad_s[:, [table.labels.index(k) for k in keep]]))
+    drift = cal.result_.drift_realignment
+    assert drift["not_in_reference"] == ["calcn_l_imu"] and "calcn_l_imu" not in drift["drift_deg"]
+    headings = alone.heading_deg_ - cal.heading_deg_
+    assert _turn_between(cal, alone, "calcn_l_imu") == pytest.approx(headings, abs=1e-6)
+
+
+def test_a_moved_base_sensor_leaves_every_drift_and_says_why(clean_rec, cal_model):
+    rec, table = clean_rec
+    cal = ImuCalibration().run(_drifted(table, DRIFT_DEG, moved={"pelvis_imu": 10.0}), cal_model,
+                               gyro_rad_s=rec.gyro_rad_s, acc_m_s2=rec.acc_m_s2,
+                               reference=(table, rec.gyro_rad_s))
+    assert "pelvis_imu" in cal.result_.drift_realignment["skipped"]
+    assert "base sensor" in cal.result_.drift_realignment["skipped"]
 
 
 def test_drift_reference_is_validated():

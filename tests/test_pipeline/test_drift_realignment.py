@@ -93,7 +93,7 @@ def test_fatigue_segment_ik_is_as_good_as_the_control_segments(drifting_dataset,
 
 def test_single_trial_ik_with_a_drift_reference(drifting_dataset, realigned_run, tmp_path):
     """``biofatigue ik FATIGUE_FOLDER --drift-reference CONTROL_FOLDER`` as a user runs it gives
-    the pipeline's joint angles; a reference without one of the trial's sensors is refused."""
+    the pipeline's joint angles; a reference whose orientations are fused is refused."""
     import shutil
     import subprocess
 
@@ -113,12 +113,13 @@ def test_single_trial_ik_with_a_drift_reference(drifting_dataset, realigned_run,
     record = json.loads(out.with_name("fatigue_calibration.json").read_text())
     assert record["drift_realignment"]["drift_deg"] == cal["drift_realignment"]["drift_deg"]
 
-    partial = tmp_path / "reference"
-    shutil.copytree(interim / "OG_st_control" / "sub_01", partial)
-    (partial / "RL.csv").unlink()
+    # a copy outside the DUO-GAIT layout has no raw recording to join: its orientations are
+    # fused from gyroscope and accelerometer, with no drift shared with the trial's
+    copied = tmp_path / "reference"
+    shutil.copytree(interim / "OG_st_control" / "sub_01", copied)
     bad = subprocess.run([str(BIN), "-q", "ik", str(interim / "OG_st_fatigue" / "sub_01"),
-                          "--out", str(tmp_path / "bad.mot"), "--drift-reference", str(partial)],
+                          "--out", str(tmp_path / "bad.mot"), "--drift-reference", str(copied)],
                          capture_output=True, text=True, timeout=300)
     assert bad.returncode != 0
-    assert "drift reference lacks sensors" in bad.stderr and "tibia_r_imu" in bad.stderr
-    assert not (tmp_path / "bad.mot").exists()
+    assert "needs the device's own quaternions" in bad.stderr and str(copied) in bad.stderr
+    assert not list(tmp_path.glob("bad*"))
