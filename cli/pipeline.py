@@ -134,7 +134,7 @@ def ik(orientations: Path, out: Path, model: Path | None, height_cm: float | Non
         click.echo("kept locked as the model says: " + ", ".join(config["model_locked_kept"]))
     if config.get("unlocked"):
         click.echo("freed on request: " + ", ".join(config["unlocked"]))
-    from biofatigue.calibration import DRIFT_LEFT_AS_IS
+    from biofatigue.calibration import DRIFT_LEFT_AS_IS  # lazy: --help imports every command module
 
     drift = config.get("drift_realignment")
     if drift and "skipped" in drift:
