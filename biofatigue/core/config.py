@@ -225,18 +225,31 @@ def build_params(cls: type, table: dict[str, Any], where: str, locate=lambda key
                                   actual=describe(value)) from None
     try:
         obj = dataclasses.replace(base, **values) if base is not None else cls(**values)
+        own = getattr(obj, "validate", None)
+        if callable(own):
+            own()
     except (TypeError, ValueError) as exc:
         if isinstance(exc, ValidationError):
-            raise
+            raise _in_file(exc, where, locate) from None
         path, line = locate(where) or (None, None)
         raise ValidationError(f"invalid parameters in [{where}]: {exc}", path=path, line=line,
                               column=where) from None
-    own = getattr(obj, "validate", None)
-    if callable(own):
-        own()
     if check is not None:
         check(obj, where)
     return obj
+
+
+def _in_file(exc: ValidationError, where: str, locate) -> ValidationError:
+    """A configuration class's own refusal (``__post_init__``/``validate``, which know the field
+    but not the file) with the file, the line and the dotted key added."""
+    if exc.path is not None:
+        return exc
+    column = exc.column or ""
+    dotted = column if not where or column.startswith(f"{where}.") or column == where else (
+        f"{where}.{column}" if column else where)
+    path, line = locate(dotted) or locate(where) or (None, None)
+    return ValidationError(exc.reason, path=path, line=line, column=dotted or None,
+                           expected=exc.expected, actual=exc.actual)
 
 
 def line_locator(text: str, path: str | None):

@@ -98,8 +98,25 @@ def test_missing_prerequisite_stage_and_syntax_error(tmp_path):
 
 def test_stage_config_checks_values(tmp_path):
     path = _write(tmp_path, BASE.replace('sensors = ["SA", "RL", "LL"]', 'sensors = ["SA", "XX"]'))
-    with pytest.raises(ValidationError, match="unknown sensor codes"):
+    with pytest.raises(ValidationError, match="unknown sensor codes") as exc:
         load_pipeline(path)
+    assert exc.value.path == str(path) and exc.value.column == "stages.orientations.sensors"
+
+
+@pytest.mark.parametrize("key, value, match", [
+    ("drift_reference", '"previous"', "unknown drift reference"),
+    ("heading_method", '"north"', "unknown heading method"),
+    ("static_threshold_rad_s", "-1.0", "must be positive"),
+])
+def test_a_value_the_stage_config_refuses_names_the_file_line_and_key(tmp_path, key, value, match):
+    """The configuration class knows the field, not the file: the reader adds where it is."""
+    text = BASE + f'\n[stages.calibration]\nuses = "imu_placer"\n{key} = {value}\n'
+    path = _write(tmp_path, text)
+    with pytest.raises(ValidationError, match=match) as exc:
+        load_pipeline(path)
+    err = exc.value
+    assert err.path == str(path) and err.column == f"stages.calibration.{key}"
+    assert path.read_text().splitlines()[err.line - 1].startswith(key)
 
 
 @pytest.mark.parametrize("stage, key, value", [
