@@ -25,6 +25,7 @@ from biofatigue.core.rotations import (
     mean_quaternion,
     to_quaternion,
     to_rotation,
+    twist_angle_rad,
 )
 from biofatigue.calibration._static import check_window, detect_static_window
 from biofatigue.core.stage import Stage
@@ -219,7 +220,7 @@ class ImuCalibration(Stage):
         q_e = np.asarray(orientations.quaternions, dtype=float)
         check_sensor_signals(len(t), labels, gyro_rad_s=gyro_rad_s, acc_m_s2=acc_m_s2)
 
-        q_up = _rotate_finite(euler_xyz_rotation(cfg.sensor_to_opensim_rad), q_e)
+        q_up = self._to_ground_axes(q_e)
         window, detected, requested, clipped = self._static_window(t, q_up, gyro_rad_s)
         in_window = (t >= window[0]) & (t <= window[1])
         drift = None
@@ -247,6 +248,10 @@ class ImuCalibration(Stage):
         return self
 
     # -- the steps of run -----------------------------------------------------------------
+    def _to_ground_axes(self, q_e: np.ndarray) -> np.ndarray:
+        """Earth-frame quaternions rotated into OpenSim ground's axes (sensor-to-OpenSim)."""
+        return _rotate_finite(euler_xyz_rotation(self.config.sensor_to_opensim_rad), q_e)
+
     def _static_window(self, t, q_up, gyro_rad_s, given: bool = True):
         """``(window, detected, requested, clipped)``: the given window (checked) or one detected
         from the angular rates (the gyroscope's, else the orientations' own); ``given=False``:
@@ -285,8 +290,7 @@ class ImuCalibration(Stage):
         ref_table, ref_gyro = reference
         t_r = np.asarray(ref_table.time_s, dtype=float)
         ref_labels = list(ref_table.labels)
-        q_r = _rotate_finite(euler_xyz_rotation(cfg.sensor_to_opensim_rad),
-                             np.asarray(ref_table.quaternions, dtype=float))
+        q_r = self._to_ground_axes(np.asarray(ref_table.quaternions, dtype=float))
         if ref_gyro is not None:
             check_sensor_signals(len(t_r), ref_labels, gyro_rad_s=ref_gyro)
         ref_window, _, _, _ = self._static_window(t_r, q_r, ref_gyro, given=False)
@@ -308,7 +312,7 @@ class ImuCalibration(Stage):
                 unusable.append(lab)
                 continue
             d = to_quaternion(to_rotation(m_w) * to_rotation(m_r).inv())[0]
-            twist[lab] = 2.0 * np.arctan2(d[2], d[0])  # swing-twist about ground y
+            twist[lab] = float(twist_angle_rad(d, "y"))  # about ground vertical
             rest[lab] = float(np.degrees((to_rotation(d) * correction_for_heading(twist[lab])).magnitude()[0]))
         if rest[base] > cfg.drift_pose_tolerance_deg:  # every other sensor is aligned to it
             raise ValidationError("the drift base sensor's two static orientations differ beyond a "

@@ -66,6 +66,14 @@ def euler_xyz_rotation(angles_rad: tuple[float, float, float] | np.ndarray) -> R
     return Rotation.from_euler("XYZ", np.asarray(angles_rad, dtype=float))
 
 
+def twist_angle_rad(q: np.ndarray, axis: str) -> np.ndarray:
+    """Twist about the coordinate axis ``'x' | 'y' | 'z'`` of w-first quaternions ``(..., 4)``
+    (the swing-twist decomposition): ``2 atan2(q_axis, w)``, in [-pi, pi] for ``w >= 0``
+    (``to_quaternion``'s hemisphere), else up to 2 pi in magnitude (wrap it if needed)."""
+    q = np.asarray(q, dtype=float)
+    return 2.0 * np.arctan2(q[..., 1 + "xyz".index(axis)], q[..., 0])
+
+
 def axis_vector(axis: str) -> np.ndarray:
     """Unit vector for ``'x' | 'y' | 'z' | '-x' | '-y' | '-z'``."""
     text = axis.strip().lower()

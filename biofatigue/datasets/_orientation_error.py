@@ -7,6 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from biofatigue.core.rotations import twist_angle_rad
 from biofatigue.errors import ValidationError
 
 
@@ -87,7 +88,7 @@ def orientation_error(estimate, reference, sampling_rate_hz: float | None = None
     cos = np.clip(np.sum(up_est * up_ref, axis=1), -1.0, 1.0)
     tilt = np.degrees(np.arccos(cos))
     q_err = (r_est * r_ref.inv()).as_quat(scalar_first=True)  # Earth-frame error
-    twist = 2.0 * np.arctan2(q_err[:, 3], q_err[:, 0])
+    twist = twist_angle_rad(q_err, "z")
     heading = np.unwrap((twist + np.pi) % (2.0 * np.pi) - np.pi)
     heading = np.degrees(heading)
     minutes = (time_s - time_s[0]) / 60.0
