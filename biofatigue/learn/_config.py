@@ -165,7 +165,11 @@ class CVAEConfig:
 class FusionAEConfig:
     """Plain autoencoder over 300-frame torque sequences (latent fusion)."""
 
-    latent_dim: int = 64
+    #: 256 (64 before): with one profile the residual chain's change is FD(AE(T_f)) - FD(AE(T_nf)),
+    #: and a smaller latent drops the part of T_f - T_nf outside its subspace. On the demo the
+    #: held-out reconstruction R^2 is 0.962 at 64, 0.981 at 128, 0.984 at 256, and the AE's
+    #: error on the synthesized change 0.41, 0.26, 0.24 deg (a fatigue change of 0.83 deg).
+    latent_dim: int = 256
     hidden: int = 64
     kernel_size: int = 9
     #: A linear encoder/decoder path beside the convolutions, initialised from the principal
