@@ -19,8 +19,11 @@ from biofatigue.datasets._index import (
     INDEX_COLUMNS,
     PHYSIOLOGY_COLUMNS,
     SUBJECT_INFO_COLUMNS,
+    dataset_root_of_segment,
     index_dataset,
+    raw_folder,
     read_subject_info,
+    segment_folder,
     sensor_file_stats,
     summarize_index,
 )
@@ -66,8 +69,8 @@ __all__ = [
     "PRESSURE_COLUMN", "SUBJECT_INFO_COLUMNS", "TEMPERATURE_COLUMN",
     "DeviceOrientation", "FusionConfig", "InterimFormat", "OrientationErrorReport", "OrientationEstimator",
     "OrientationFusion", "PhysilogFormat", "ReadConfig", "Repair", "SensorOrientations", "SensorRecording",
-    "convert_orientations", "device_orientation_for_segment", "estimate_gyro_bias", "find_still_window", "index_dataset",
-    "is_interim_file", "orientation_error", "parse_labels", "raw_counterpart", "read_interim",
+    "convert_orientations", "dataset_root_of_segment", "device_orientation_for_segment", "estimate_gyro_bias", "find_still_window", "index_dataset",
+    "is_interim_file", "orientation_error", "parse_labels", "raw_counterpart", "raw_folder", "read_interim",
     "read_physilog", "read_physilog_header", "read_sensor_file", "read_subject_info", "sensor_file_stats",
-    "sensor_orientations", "summarize_index", "write_interim", "write_physilog",
+    "segment_folder", "sensor_orientations", "summarize_index", "write_interim", "write_physilog",
 ]

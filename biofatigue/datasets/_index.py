@@ -36,6 +36,22 @@ _RAW_DIR = re.compile(r"^OG_(st|dt)_raw$")
 _INTERIM_DIR = re.compile(r"^OG_(st|dt)_(control|fatigue|sit_to_stand)$")
 
 
+def raw_folder(root: str | os.PathLike, visit: str, subject: str) -> Path:
+    """``ROOT/raw/OG_<visit>_raw/<subject>``: a visit's continuous Physilog recordings."""
+    return Path(root) / "raw" / f"OG_{visit}_raw" / subject
+
+
+def segment_folder(root: str | os.PathLike, visit: str, segment: str, subject: str) -> Path:
+    """``ROOT/interim/OG_<visit>_<segment>/<subject>``: the cut files of one segment
+    (``control``, ``fatigue``, ``sit_to_stand``) of a visit."""
+    return Path(root) / "interim" / f"OG_{visit}_{segment}" / subject
+
+
+def dataset_root_of_segment(folder: str | os.PathLike) -> Path:
+    """The dataset root of a segment folder (``segment_folder``'s inverse)."""
+    return Path(folder).parent.parent.parent
+
+
 def _count_lines(path: Path, chunk_bytes: int = 1 << 20) -> int:
     """Number of lines (a last line without newline counts), by counting bytes: no parsing."""
     n = 0

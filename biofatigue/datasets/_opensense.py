@@ -25,6 +25,7 @@ import numpy as np
 
 from biofatigue.consts import DEFAULT_IK_SENSORS, SENSOR_CODES, SENSOR_OPENSENSE_LABEL
 from biofatigue.datasets._fusion import DEFAULT_FUSION_CONFIG, FusionConfig, OrientationFusion
+from biofatigue.datasets._index import dataset_root_of_segment, raw_folder
 from biofatigue.datasets._interim import INTERIM_HEADER, _is_interim_header, read_interim
 from biofatigue.datasets._physilog import TITLE as PHYSILOG_TITLE, read_physilog
 from biofatigue.datasets._recording import DEFAULT_READ_CONFIG, ReadConfig, SensorRecording, _slerp
@@ -99,7 +100,7 @@ def raw_counterpart(path: str | os.PathLike) -> Path | None:
     m = _INTERIM_DIR.match(cond_dir.name)
     if m is None or cond_dir.parent.name != "interim":
         return None
-    raw = cond_dir.parent.parent / "raw" / f"OG_{m.group(1)}_raw" / sub_dir.name / path.name
+    raw = raw_folder(dataset_root_of_segment(sub_dir), m.group(1), sub_dir.name) / path.name
     return raw if raw.is_file() else None
 
 

@@ -32,7 +32,7 @@ from biofatigue.generator._recording import Motion, add_translation, build_visit
 from biofatigue.generator._sensors import R_EARTH_FROM_GROUND, heading_offset_deg, simulate_sensor
 from biofatigue.generator._truth import TRUTH_DECIMALS, TRUTH_NOTE, smooth_translation, true_stride_table
 from biofatigue.generator._subjects import SUBJECT_INFO_COLUMNS, Subject, draw_subject
-from biofatigue.datasets import write_interim, write_physilog
+from biofatigue.datasets import raw_folder, segment_folder, write_interim, write_physilog
 from biofatigue.model import build_model, prepare_for_overground, write_model
 from biofatigue.generator._contact import foot_skate
 from biofatigue.io import OrientationTable, write_orientations, write_table
@@ -113,7 +113,7 @@ def _simulate_visit(cfg: SynthConfig, subject: Subject, profile: FatigueProfile,
     heading = heading_offset_deg(cfg.seed, sub, visit)
     write_physilog, write_interim = _writers()
     sensors = {}
-    raw_dir = out_root / "raw" / f"OG_{visit}_raw" / sub
+    raw_dir = raw_folder(out_root, visit, sub)
     for code, label in zip(SENSOR_CODES, labels):
         s = simulate_sensor(cfg.seed, sub, visit, code, label, motion.kinematics[label], fs, heading,
                             cfg.noise, d_acc)
@@ -122,7 +122,7 @@ def _simulate_visit(cfg: SynthConfig, subject: Subject, profile: FatigueProfile,
                        sampling_rate_hz=fs, created=cfg.created_on)
         for seg in motion.segments:
             sl = slice(seg.start, seg.stop)
-            write_interim(out_root / "interim" / f"OG_{visit}_{seg.name}" / sub / f"{code}.csv",
+            write_interim(segment_folder(out_root, visit, seg.name, sub) / f"{code}.csv",
                           motion.time_s[sl], s.gyr_rad_s[sl], s.acc_m_s2[sl],
                           index=np.arange(seg.start, seg.stop))
     # ---- truth

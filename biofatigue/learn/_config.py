@@ -177,6 +177,12 @@ class FusionAEConfig:
     #: its training barely changes the held-out R^2 of the PCA start). 20 epochs of the paper's
     #: setting are too few for the convolutions alone on small data (see README).
     linear_path: bool = True
+    #: Lowest residual capacity among the training inputs: every training stance is also given
+    #: with its joint torques scaled per joint by factors drawn from [capacity_floor, 1], as the
+    #: chain feeds the AE the 3CC-lambda's T_f+ = RC_d T_f (FI up to 1 - capacity_floor). 1.0:
+    #: real torques only (the paper's AE), which distorts what the 3CC did (on the demo, Table II
+    #: residual +AE+3CC FID 5.19 vs 4.90 with 0.5; held-out R^2 0.984 vs 0.989).
+    capacity_floor: float = 0.5
     train: TrainSettings = field(default_factory=lambda: TrainSettings(epochs=20))
 
 
@@ -321,6 +327,8 @@ def validate(cfg: Any, *, path: Path | None = None, prefix: str = ""):
                 bad(k, ">= 1", getattr(cfg, k))
         if cfg.kernel_size < 1 or cfg.kernel_size % 2 == 0:
             bad("kernel_size", "an odd number >= 1 (the sequence keeps its length)", cfg.kernel_size)
+        if isinstance(cfg, FusionAEConfig) and not 0.0 <= cfg.capacity_floor <= 1.0:
+            bad("capacity_floor", "in [0, 1] (1: real torques only)", cfg.capacity_floor)
     elif isinstance(cfg, LearnConfig):
         if cfg.device not in ("cpu", "cuda") and not cfg.device.startswith("cuda:"):
             bad("device", "'cpu' or 'cuda'", cfg.device)

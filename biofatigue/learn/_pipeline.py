@@ -27,6 +27,7 @@ from biofatigue.learn._data import (DURATION_COLUMN, Normalizer, Split, StanceSe
 from biofatigue.core.metrics import r2_per_channel, rmse_per_channel
 from biofatigue.learn._train import config_key, fit
 from biofatigue.learn._models import build_net
+from biofatigue.intensity import joint_columns
 
 log = logging.getLogger(__name__)
 
@@ -402,13 +403,17 @@ def _fusion_ae(ctx: _Context, stances: StanceSet) -> Path:
     tn = norm.transform(stances.t)
     shapes = {"n_channels": len(cols), "n_frames": int(tn.shape[1]), "columns": cols}
     net = _seeded_net("fusion_ae", section, shapes, ctx.cfg.seed)
+    x_train = tn[split.train]
+    if section.capacity_floor < 1.0:
+        x_train = np.concatenate([x_train, norm.transform(
+            capacity_scaled(stances.t[split.train], cols, section.capacity_floor, ctx.cfg.seed))])
     if section.linear_path:
         import torch
 
-        net.init_linear_path(torch.as_tensor(tn[split.train]))
-    result = ctx.fit("fusion_ae", net, _mse_loss, _tensors(ctx.device, tn[split.train], tn[split.train]),
+        net.init_linear_path(torch.as_tensor(x_train))
+    result = ctx.fit("fusion_ae", net, _mse_loss, _tensors(ctx.device, x_train, x_train),
                      _tensors(ctx.device, tn[split.val], tn[split.val]), section,
-                     {"split": split.to_dict(), "data": _data_key(tn[split.train])})
+                     {"split": split.to_dict(), "data": _data_key(x_train)})
     test = split.test if split.test.any() else split.val
     rec = norm.inverse(_predict(net, tn[test], ctx.device))
     r2 = r2_per_channel(stances.t[test], rec)
@@ -417,6 +422,17 @@ def _fusion_ae(ctx: _Context, stances: StanceSet) -> Path:
                "rmse": _per(cols, rmse_per_channel(stances.t[test], rec)),
                "goal": {"r2_mean": ">= 0.95"}}
     return ctx.save("fusion_ae", net, section, shapes, {"torques": norm.to_dict()}, metrics, result, split)
+
+
+def capacity_scaled(t: np.ndarray, columns: list[str], floor: float, seed: int) -> np.ndarray:
+    """(N, F, C) torques with each stance's joint torques times a factor per joint drawn
+    uniformly from [floor, 1] (what the 3CC-lambda's RC_d does within a stance: its time
+    constants are minutes); the other columns (pelvis residuals) unchanged. Seeded."""
+    joints = [columns.index(c) for c in joint_columns(columns)]
+    rng = np.random.default_rng([int(seed), 3])
+    scale = np.ones((t.shape[0], 1, t.shape[2]))
+    scale[:, 0, joints] = rng.uniform(floor, 1.0, size=(t.shape[0], len(joints)))
+    return (t * scale).astype(t.dtype)
 
 
 def train_models(run_dir: str | Path, cfg: LearnConfig | None = None,

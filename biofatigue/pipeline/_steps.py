@@ -37,6 +37,8 @@ from biofatigue.datasets import (
     FUSION_METHODS,
     ORIENTATION_SOURCES,
     FusionConfig,
+    dataset_root_of_segment,
+    segment_folder,
     sensor_orientations,
     read_sensor_file,
 )
@@ -171,7 +173,7 @@ def _drift_reference_trial(ctx: TrialContext, p: CalibrationConfig) -> tuple[Tri
         return None, ""
     if not tr.raw_folder:
         return None, "no raw recording of this visit (the cut files' orientations restart with each file)"
-    folder = Path(tr.folder).parent.parent / f"OG_{tr.visit}_{_FIRST_SEGMENT}" / tr.subject
+    folder = segment_folder(dataset_root_of_segment(tr.folder), tr.visit, _FIRST_SEGMENT, tr.subject)
     if not folder.is_dir():
         return None, f"no {_FIRST_SEGMENT} segment of this visit ({folder})"
     present = tuple(c for c in tr.sensors if (folder / f"{c}.csv").is_file())

@@ -13,7 +13,7 @@ import pandas as pd
 
 from biofatigue.consts import SENSOR_CODES, VISITS, WALK_CONDITIONS
 from biofatigue.errors import ValidationError
-from biofatigue.datasets import index_dataset, read_subject_info
+from biofatigue.datasets import index_dataset, raw_folder, read_subject_info
 
 log = logging.getLogger(__name__)
 
@@ -118,7 +118,7 @@ def discover_trials(root: str | PathLike, *, subjects=None, visits=None,
     trials = []
     for (sub, visit, cond), g in walk.groupby(["subject", "visit", "condition"], sort=True):
         folder = Path(g["path"].iloc[0]).parent
-        raw = Path(root) / "raw" / f"OG_{visit}_raw" / sub
+        raw = raw_folder(root, visit, sub)
         # an unreadable file (e.g. 0 bytes) counts as missing: the trial goes on without that
         # sensor, as far as it can, and says why (a missing sacrum still stops its IK)
         sensors = tuple(sorted(g.loc[g["problem"] == "", "sensor"], key=order.get))

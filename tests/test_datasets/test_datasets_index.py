@@ -6,7 +6,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from biofatigue.datasets import INDEX_COLUMNS, index_dataset, read_subject_info, summarize_index
+from biofatigue.datasets import (INDEX_COLUMNS, dataset_root_of_segment, index_dataset, raw_folder,
+                                 read_subject_info, segment_folder, summarize_index)
 from biofatigue.errors import ValidationError
 
 from datasets_helpers import FS, SUBJECT_INFO_HEADER, make_tree
@@ -75,3 +76,19 @@ def test_subject_info_errors_name_columns_and_cells(tmp_path):
     path.write_text("sub,sex,age,height(cm),weight(kg),leg_length(cm),dual_task_visit\nsub_01,m,,180,80,95,2\n")
     info = read_subject_info(path, require_physiology=False)
     assert np.isnan(info.loc["sub_01", "age"])
+
+
+def test_layout_helpers_name_the_folders_the_index_reads(tmp_path):
+    """raw_folder / segment_folder build the paths of the tree the index reads back (the
+    generator writes with them, the pipeline finds a visit's raw recording and its first
+    segment with them)."""
+    make_tree(tmp_path, raw_s=12.0)
+    idx = index_dataset(tmp_path)
+    for _, row in idx.iterrows():
+        folder = (raw_folder(tmp_path, row["visit"], row["subject"]) if row["kind"] == "raw"
+                  else segment_folder(tmp_path, row["visit"], row["condition"], row["subject"]))
+        assert str(folder / f"{row['sensor']}.csv") == row["path"]
+    seg = segment_folder(tmp_path, "st", "fatigue", "sub_01")
+    assert seg == tmp_path / "interim" / "OG_st_fatigue" / "sub_01" and seg.is_dir()
+    assert dataset_root_of_segment(seg) == tmp_path
+    assert raw_folder(tmp_path, "dt", "sub_02") == tmp_path / "raw" / "OG_dt_raw" / "sub_02"

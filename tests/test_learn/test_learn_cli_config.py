@@ -52,6 +52,7 @@ def test_declared_config_is_the_built_in_default():
     ("[data]\nmin_stance_frames = -1\n", r"data.min_stance_frames.*>= 1"),
     ("[cvae]\nkernel_size = 8\n", r"cvae.kernel_size.*odd"),
     ("[fusion_ae]\nkernel_size = 4\n", r"fusion_ae.kernel_size.*odd"),
+    ("[fusion_ae]\ncapacity_floor = 1.5\n", r"fusion_ae.capacity_floor.*in \[0, 1\]"),
     ("[data]\nframes_per_stance = 305\n", r"id.patch_frames.*divisor of data.frames_per_stance = 305"),
     ("nonsense = [", r"not valid TOML"),
 ])

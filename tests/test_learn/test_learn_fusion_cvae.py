@@ -7,6 +7,7 @@ import json
 import numpy as np
 import pytest
 
+from biofatigue import consts
 from biofatigue.errors import ValidationError
 from biofatigue.learn import linear_schedule, load_model, load_run, train_models
 
@@ -226,3 +227,51 @@ def test_cvae_offset_profile_init_recovers_known_fatigue_offsets():
     with pytest.raises(ValidationError, match="profile_kind"):
         from biofatigue.learn._config import validate
         validate(CVAEConfig(profile_kind="gain"))
+
+
+def test_capacity_scaled_scales_each_stance_joint_torques_by_one_factor():
+    """The FusionAE's capacity-scaled training inputs: joint torques x a per-stance, per-joint
+    factor in [floor, 1] (the 3CC-lambda's RC_d within a stance), pelvis residuals unchanged."""
+    from biofatigue.learn._pipeline import capacity_scaled
+
+    cols = list(consts.DEFAULT_TORQUE_COLUMNS)
+    rng = np.random.default_rng(0)
+    t = rng.uniform(1.0, 2.0, size=(40, 25, len(cols)))
+    out = capacity_scaled(t, cols, 0.7, seed=3)
+    ratio = out / t
+    joints = [k for k, c in enumerate(cols) if not c.startswith("pelvis_")]
+    pelvis = [k for k, c in enumerate(cols) if c.startswith("pelvis_")]
+    assert joints and pelvis
+    np.testing.assert_allclose(ratio[:, :, pelvis], 1.0)
+    np.testing.assert_allclose(ratio[:, :, joints], ratio[:, :1, joints].repeat(25, axis=1))  # one factor per stance
+    f = ratio[:, 0, joints]
+    assert f.min() >= 0.7 - 1e-12 and f.max() <= 1.0 and f.min() < 0.75 and f.max() > 0.95
+    assert np.array_equal(out, capacity_scaled(t, cols, 0.7, seed=3))
+    assert not np.array_equal(out, capacity_scaled(t, cols, 0.7, seed=4))
+    np.testing.assert_array_equal(capacity_scaled(t, cols, 1.0, seed=3), t)
+
+
+def test_fusion_ae_trained_on_capacity_scaled_torques_reconstructs_them_better(tmp_path):
+    """What the chain gives the FusionAE after the 3CC-lambda (T_f+ = RC_d T_f) is reconstructed
+    with a smaller error by the AE that saw such inputs in training (capacity_floor 0.5) than by
+    the one trained on real torques only (capacity_floor 1.0). (What it costs on unscaled
+    stances depends on the latent's size: nothing measurable at the default 256 on the demo.)"""
+    import dataclasses
+
+    from learn_rundir import make_run_dir, tiny_config
+
+    from biofatigue.learn._pipeline import capacity_scaled
+
+    run = make_run_dir(tmp_path / "run")
+    st = load_run(run)
+    cols = list(st.t_columns)
+    scaled = capacity_scaled(st.t, cols, 0.5, seed=11)  # other draws than training's
+    err = {}
+    for floor in (1.0, 0.5):
+        cfg = tiny_config(fusion_ae=10)
+        cfg = dataclasses.replace(cfg, fusion_ae=dataclasses.replace(cfg.fusion_ae, capacity_floor=floor, latent_dim=24))
+        out = train_models(run, cfg, "fusion_ae", restart=True)["fusion_ae"]
+        ae = load_model(out)
+        err[floor] = float(np.sqrt(np.mean((ae.reconstruct(scaled) - scaled) ** 2)))
+        assert json.loads((out / "config.json").read_text())["architecture"]["capacity_floor"] == floor
+    assert err[0.5] < 0.5 * err[1.0], err  # measured: 1.4 vs 6.1 N m
