@@ -11,9 +11,9 @@ post-processing (tempo decode, model ranges, the model's forward kinematics of t
 foot-skate measurement and fix). Model loading and file I/O are timed separately.
 
 Measured on the 2-core VM (65-s walk, 8329 frames at 128 Hz), idle, the main job's run of
-bf566b0, median of 5: 0.539 s = 121x real time with one torch thread (chain 0.431 s), 0.509 s =
-128x with two. The VM's speed varies up to 1.6x between runs of the same code: earlier idle runs
-gave 66-86x (one thread) and 76-84x (two); see benchmarks/README.md.
+1c2f116, median of 5 per run: 0.567-0.599 s = 109-115x real time with one torch thread in four
+of six runs, 0.813-0.858 s = 76-80x in the other two; 0.579 s = 112x with two. The VM's speed
+varies up to 1.6x between runs of the same code; see benchmarks/README.md.
 """
 
 from __future__ import annotations

@@ -166,7 +166,8 @@ SHAPE_LIMITS: dict[str, tuple[int, int]] = {
 
 #: Architecture keys added after checkpoints were first written, with the value that gives the
 #: behaviour of the checkpoints saved without them (so those still load).
-ADDED_ARCHITECTURE_KEYS: dict[str, dict[str, Any]] = {"cvae": {"profile_kind": "ratio"}}
+ADDED_ARCHITECTURE_KEYS: dict[str, dict[str, Any]] = {"cvae": {"profile_kind": "ratio"},
+                                                     "fusion_ae": {"capacity_floor": 1.0}}
 
 
 def check_config(config: dict[str, Any], path: Path, name: str | None = None) -> tuple[str, Any, TrainSettings]:

@@ -110,6 +110,20 @@ def test_cvae_checkpoint_from_before_profile_kind_still_loads(tiny_run, tiny_cfg
     np.testing.assert_array_equal(old.generate(st.t[:2], 0, mean=True), before)
 
 
+def test_fusion_ae_checkpoint_from_before_capacity_floor_still_loads(tiny_run, tiny_cfg):
+    """A FusionAE saved before ``capacity_floor`` existed was trained on real torques only: it
+    loads as one (capacity_floor 1.0) and reconstructs as before."""
+    folder = train_models(tiny_run, tiny_cfg(fusion_ae=1), "fusion_ae")["fusion_ae"]
+    st = load_run(tiny_run)
+    before = load_model(folder).reconstruct(st.t[:2])
+    _rewrite_config(folder, lambda c: c["architecture"].pop("capacity_floor"))
+    from biofatigue.learn._checkpoint import check_config
+
+    _, section, _ = check_config(json.loads((folder / "config.json").read_text()), folder / "config.json")
+    assert section.capacity_floor == 1.0
+    np.testing.assert_array_equal(load_model(folder).reconstruct(st.t[:2]), before)
+
+
 def _weights(folder):
     return torch.load(folder / "weights.pt", weights_only=True)
 
