@@ -333,6 +333,22 @@ class FatigueFusion:
                                   expected=list(T_COLUMNS), actual=self.models["cvae"].shapes["columns"])
 
     @property
+    def ae_capacity_floor(self) -> float:
+        """Lowest residual capacity among the FusionAE's training inputs (``FusionAEConfig``;
+        1.0 for a FusionAE trained on real torques only, as before the setting existed)."""
+        return float(self.models["fusion_ae"].config["architecture"].get("capacity_floor", 1.0))
+
+    def beyond_ae_training(self, cfg: SynthesisConfig) -> str | None:
+        """A note when the 3CC-lambda's capacity floor (1 - FI) lies below the torques the
+        FusionAE was trained on; None when it does not or either module is off."""
+        floor = self.ae_capacity_floor
+        if not (cfg.use_intensity and cfg.use_fusion_ae) or 1.0 - float(cfg.intensity) >= floor - 1e-9:
+            return None
+        return (f"fatigue intensity {cfg.intensity:g} (capacity floor {1.0 - cfg.intensity:g}) is beyond the "
+                f"torques the FusionAE was trained on (capacity factors down to {floor:g}, "
+                f"FI up to {1.0 - floor:g}): train it with a lower fusion_ae.capacity_floor for this intensity")
+
+    @property
     def subjects(self) -> list[str]:
         """Labels of the spatial fatigue profiles (the CVAE's subjects)."""
         return self.models["cvae"].subjects
@@ -615,6 +631,9 @@ class FatigueFusion:
         """
         t0 = time.perf_counter()
         self.check_labels(cfg.labels)
+        beyond = self.beyond_ae_training(cfg)
+        if beyond:
+            log.warning("%s", beyond)
         batch = self.encode(src)
         valid = {f: src.stances(f) for f in FEET}
         ref_foot = "right" if valid["right"] else "left"
@@ -694,7 +713,7 @@ class FatigueFusion:
                                            "re-timed like the output where the tempo changed)"},
             **post,
             "intensity": chain["intensity"],
-            "notes": list(src.notes),
+            "notes": list(src.notes) + ([beyond] if beyond else []),
             "timing_s": {"chain": t_chain, "total": time.perf_counter() - t0},
         }
         return SynthesisResult(motion, torques, stance_q, chain["t"], batch, strides, record)

@@ -181,7 +181,7 @@ class FusionAEConfig:
     #: with its joint torques scaled per joint by factors drawn from [capacity_floor, 1], as the
     #: chain feeds the AE the 3CC-lambda's T_f+ = RC_d T_f (FI up to 1 - capacity_floor). 1.0:
     #: real torques only (the paper's AE), which distorts what the 3CC did (on the demo, Table II
-    #: residual +AE+3CC FID 5.19 vs 4.90 with 0.5; held-out R^2 0.984 vs 0.989).
+    #: residual +AE+3CC FID 5.19 vs 4.90 with 0.5 at latent 256, 5.33 vs 4.90 at 128).
     capacity_floor: float = 0.5
     train: TrainSettings = field(default_factory=lambda: TrainSettings(epochs=20))
 

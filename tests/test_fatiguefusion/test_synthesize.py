@@ -155,6 +155,19 @@ def test_intensity_lowers_torques(chain):
     assert ratio.max() <= 1.0 + 1e-6 and ratio.min() >= 0.5 - 1e-6 and ratio.min() < 0.9
 
 
+def test_an_intensity_beyond_the_fusion_aes_training_is_noted(chain):
+    """The FusionAE is trained on torques scaled down to its capacity_floor (0.5 by default): a
+    fatigue intensity that goes further is synthesized, and the record says so."""
+    ff, src, model = chain
+    assert ff.ae_capacity_floor == 0.5
+    far = _run(ff, src, model, intensity=0.7).record["notes"]
+    assert any("beyond the torques the FusionAE was trained on" in n and "FI up to 0.5" in n for n in far), far
+    for kw in ({"intensity": 0.5}, {"intensity": 0.7, "use_fusion_ae": False}, {"intensity": 0.7, "use_intensity": False}):
+        from biofatigue.fatiguefusion import SynthesisConfig
+
+        assert ff.beyond_ae_training(SynthesisConfig(profiles=(("sub_02", 1.0),), **kw)) is None, kw
+
+
 def test_no_intensity_switch_and_modes_change_the_output(chain):
     ff, src, model = chain
     a = _run(ff, src, model, intensity=0.3).motion

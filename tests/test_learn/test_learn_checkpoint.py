@@ -112,7 +112,7 @@ def test_cvae_checkpoint_from_before_profile_kind_still_loads(tiny_run, tiny_cfg
 
 def test_fusion_ae_checkpoint_from_before_capacity_floor_still_loads(tiny_run, tiny_cfg):
     """A FusionAE saved before ``capacity_floor`` existed was trained on real torques only: it
-    loads as one (capacity_floor 1.0) and reconstructs as before."""
+    loads (it was refused as a config mismatch) as one with capacity_floor 1.0."""
     folder = train_models(tiny_run, tiny_cfg(fusion_ae=1), "fusion_ae")["fusion_ae"]
     st = load_run(tiny_run)
     before = load_model(folder).reconstruct(st.t[:2])
@@ -121,7 +121,10 @@ def test_fusion_ae_checkpoint_from_before_capacity_floor_still_loads(tiny_run, t
 
     _, section, _ = check_config(json.loads((folder / "config.json").read_text()), folder / "config.json")
     assert section.capacity_floor == 1.0
-    np.testing.assert_array_equal(load_model(folder).reconstruct(st.t[:2]), before)
+    np.testing.assert_array_equal(load_model(folder).reconstruct(st.t[:2]), before)  # the same weights
+    _rewrite_config(folder, lambda c: c["architecture"].update(capacity_floor=0.5))
+    _, section, _ = check_config(json.loads((folder / "config.json").read_text()), folder / "config.json")
+    assert section.capacity_floor == 0.5  # a saved value is read, not the old default
 
 
 def _weights(folder):
