@@ -270,7 +270,7 @@ def test_fusion_ae_trained_on_capacity_scaled_torques_reconstructs_them_better(t
     for floor in (1.0, 0.5):
         cfg = tiny_config(fusion_ae=10)
         cfg = dataclasses.replace(cfg, fusion_ae=dataclasses.replace(cfg.fusion_ae, capacity_floor=floor, latent_dim=24))
-        out = train_models(run, cfg, "fusion_ae", restart=True)["fusion_ae"]
+        out = train_models(run, cfg, "fusion_ae")["fusion_ae"]  # no restart: a changed floor retrains
         ae = load_model(out)
         err[floor] = float(np.sqrt(np.mean((ae.reconstruct(scaled) - scaled) ** 2)))
         assert json.loads((out / "config.json").read_text())["architecture"]["capacity_floor"] == floor
