@@ -336,7 +336,7 @@ class FatigueFusion:
     def ae_capacity_floor(self) -> float:
         """Lowest residual capacity among the FusionAE's training inputs (``FusionAEConfig``;
         1.0 for a FusionAE trained on real torques only, as before the setting existed)."""
-        return float(self.models["fusion_ae"].config["architecture"].get("capacity_floor", 1.0))
+        return float(self.models["fusion_ae"].architecture["capacity_floor"])
 
     def beyond_ae_training(self, cfg: SynthesisConfig) -> str | None:
         """A note when the 3CC-lambda's capacity floor (1 - FI) lies below the torques the

@@ -170,6 +170,13 @@ ADDED_ARCHITECTURE_KEYS: dict[str, dict[str, Any]] = {"cvae": {"profile_kind": "
                                                      "fusion_ae": {"capacity_floor": 1.0}}
 
 
+def architecture_of(config: dict[str, Any]) -> Any:
+    """A checkpoint config's ``architecture``, with the keys added since older checkpoints were
+    written filled in as those checkpoints behave (:data:`ADDED_ARCHITECTURE_KEYS`)."""
+    arch = config.get("architecture")
+    return {**ADDED_ARCHITECTURE_KEYS.get(config.get("name"), {}), **arch} if isinstance(arch, dict) else arch
+
+
 def check_config(config: dict[str, Any], path: Path, name: str | None = None) -> tuple[str, Any, TrainSettings]:
     """Validate a checkpoint's config.json against this code; return (name, section, train)."""
     def fail(msg: str, column: str, expected: Any, actual: Any) -> None:
@@ -185,9 +192,7 @@ def check_config(config: dict[str, Any], path: Path, name: str | None = None) ->
     kind, cls = KINDS[cname]
     if config.get("kind") != kind:
         fail("kind", "kind", kind, config.get("kind"))
-    arch = config.get("architecture")
-    if isinstance(arch, dict):
-        arch = {**ADDED_ARCHITECTURE_KEYS.get(cname, {}), **arch}
+    arch = architecture_of(config)
     expected_keys = {f.name for f in dataclasses.fields(cls)} - {"train"}
     if not isinstance(arch, dict) or set(arch) != expected_keys:
         got = set(arch or {})

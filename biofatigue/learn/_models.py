@@ -15,7 +15,7 @@ import numpy as np
 import pandas as pd
 
 from biofatigue.errors import ValidationError
-from biofatigue.learn._checkpoint import check_config, load_state_dict, verify_folder
+from biofatigue.learn._checkpoint import architecture_of, check_config, load_state_dict, verify_folder
 from biofatigue.learn._config import DataConfig
 from biofatigue.learn._data import DURATION_COLUMN, Normalizer, read_json
 
@@ -62,6 +62,12 @@ class TrainedModel:
     @property
     def shapes(self) -> dict[str, Any]:
         return self.config["shapes"]
+
+    @property
+    def architecture(self) -> dict[str, Any]:
+        """``config.json``'s architecture, keys added since older checkpoints filled in as those
+        behave (a FusionAE saved before ``capacity_floor`` has 1.0)."""
+        return architecture_of(self.config)
 
     @property
     def data_config(self) -> DataConfig:

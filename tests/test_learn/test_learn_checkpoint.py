@@ -121,6 +121,7 @@ def test_fusion_ae_checkpoint_from_before_capacity_floor_still_loads(tiny_run, t
 
     _, section, _ = check_config(json.loads((folder / "config.json").read_text()), folder / "config.json")
     assert section.capacity_floor == 1.0
+    assert load_model(folder).architecture["capacity_floor"] == 1.0  # what the chain reads
     np.testing.assert_array_equal(load_model(folder).reconstruct(st.t[:2]), before)  # the same weights
     _rewrite_config(folder, lambda c: c["architecture"].update(capacity_floor=0.5))
     _, section, _ = check_config(json.loads((folder / "config.json").read_text()), folder / "config.json")
