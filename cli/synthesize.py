@@ -42,6 +42,11 @@ from biofatigue.provenance import refuse_overwriting_inputs
 @click.option("--mode", type=click.Choice(["residual", "paper"]), default="residual", show_default=True,
               help="residual: the source plus FD(T') - FD(T'_nf) (the surrogates' own errors cancel); "
                    "paper: FD's output as the motion (the paper's chain).")
+@click.option("--kinematic-weight", type=float, default=0.0, show_default=True,
+              help="Share of the synthesized change taken from the profiles' own measured kinematic "
+                   "fatigue change (mean fatigued minus non-fatigued stance in the run); the chain's "
+                   "change has the rest. 0: the chain alone; 1: a kinematic offset transfer. "
+                   "Measured in biofatigue evaluate (the hybrid rows).")
 @click.option("--z", "z", type=click.Choice(["sample", "mean"]), default="sample", show_default=True,
               help="CVAE latent: drawn from N(0, I) with --seed, or its mean.")
 @click.option("--seed", type=int, default=0, show_default=True, help="Seed of the CVAE's latent draw.")
@@ -57,7 +62,7 @@ from biofatigue.provenance import refuse_overwriting_inputs
 @click.option("--device", type=click.Choice(["cpu", "cuda"]), default="cpu", show_default=True)
 def synthesize(run_dir: Path, source: str, out: Path, profile: str, progressive: bool, schedule: Path | None,
                tempo: str, intensity: float, no_fusion_ae: bool, no_intensity: bool, no_tempo: bool,
-               no_cvae_correction: bool, mode: str, z: str, seed: int, model: Path | None, mass_kg: float | None,
+               no_cvae_correction: bool, mode: str, kinematic_weight: float, z: str, seed: int, model: Path | None, mass_kg: float | None,
                height_cm: float | None, in_degrees: str | None, no_skate_fix: bool, device: str) -> None:
     """Synthesize a fatigued version of a non-fatigued walk.
 
@@ -87,6 +92,7 @@ def synthesize(run_dir: Path, source: str, out: Path, profile: str, progressive:
                           intensity=intensity if np.isfinite(intensity) else -1.0, use_fusion_ae=not no_fusion_ae,
                           use_intensity=not no_intensity, use_tempo=not no_tempo,
                           cvae_correction=not no_cvae_correction, mode=mode, z=z,
+                          kinematic_weight=kinematic_weight if np.isfinite(kinematic_weight) else -1.0,
                           seed=seed, foot_skate_fix=not no_skate_fix)
     ff = FatigueFusion(run_dir, device=device)
     ff.check_labels(cfg.labels)

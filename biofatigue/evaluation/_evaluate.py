@@ -28,7 +28,9 @@ output is the motion) and the ``residual`` mode (the source plus FD(T') - FD(T'_
 residual mode's variant with the CVAE label's fatigue profile alone (``residual, profile
 only``: without the decoder's correction from (T_nf, z, L), which is learned on the label's own
 subject's stances only and does not carry over to another subject's; one seed, as z plays no
-part there), and the baselines: identity (A's non-fatigued stance returned), Fatigue-PINN style (3CC-lambda at FI
+part there), the ``hybrid`` (that variant's change mixed with the profile subject's measured
+kinematic fatigue change, ``EvaluationConfig.kinematic_weight``, half by default; at 1 it would
+be the offset transfer below), and the baselines: identity (A's non-fatigued stance returned), Fatigue-PINN style (3CC-lambda at FI
 20 % on A's own torques through the surrogate FD, both modes), B's mean fatigued stance (a
 decoder that ignores A), and the per-phase mean kinematic offset transfer (A plus B's mean
 fatigued-minus-non-fatigued stance). One reference row, ``source + true fatigue effect``, is
@@ -41,6 +43,12 @@ for each seed (the CVAE's z draw); tables give mean and sd over the seeds.
 Table II: FID and Diversity of the synthesized stances of every ordered pair (B = A included)
 against the run's real fatigued stances, in features of a classifier trained on the run's real
 stances (:class:`MotionFeatures`); the real-vs-real row splits the real fatigued stances in two.
+Each version in the ``paper``, ``residual`` and ``hybrid`` (residual mixed with the kinematic
+change, as above) modes.
+
+The kinematic change of a subject is its mean fatigued minus mean non-fatigued stance of the
+visit (:meth:`FatigueFusion.kinematic_profile`): for the FSF -> A rows it includes A's own
+held-out source stances in the non-fatigued mean, as a user's own walk in the run would.
 """
 
 from __future__ import annotations
@@ -61,7 +69,8 @@ from biofatigue.evaluation._features import FeatureConfig, MotionFeatures
 from biofatigue.evaluation._report import progressive_figure, write_evaluation
 from biofatigue.core.metrics import (diversity, fid, mae, pearson_flat, pearson_per_coordinate,
                                             to_percent)
-from biofatigue.fatiguefusion import FatigueFusion, StanceBatch, SynthesisConfig, load_source, source_model
+from biofatigue.fatiguefusion import (FatigueFusion, StanceBatch, SynthesisConfig, load_source, mix_kinematic,
+                                      source_model)
 from biofatigue.fatiguefusion import Q_COLUMNS
 from biofatigue.io import read_table
 from biofatigue.learn import (
@@ -90,6 +99,9 @@ ABLATION_FI = 0.2
 #: correction), ``biofatigue synthesize --no-cvae-correction``.
 PROFILE_MODE = "residual, profile only"
 PROFILE_ONLY = -1  # seed key of that variant's job (z plays no part)
+#: Table I's hybrid: that variant's change mixed with the profile subject's measured kinematic
+#: fatigue change (``biofatigue synthesize --no-cvae-correction --kinematic-weight W``).
+HYBRID_MODE = "hybrid"
 
 
 @dataclass(frozen=True)
@@ -106,6 +118,9 @@ class EvaluationConfig:
         Held-out source stances of each subject A used (all when fewer).
     pinn_fi
         Fatigue intensity of the Fatigue-PINN-style baseline.
+    kinematic_weight
+        The hybrid rows' share of the profile subject's measured kinematic fatigue change
+        (``SynthesisConfig.kinematic_weight``): half, the two estimates weighted alike.
     features
         The FID feature extractor.
     """
@@ -114,11 +129,16 @@ class EvaluationConfig:
     visit: str = "st"
     max_stances_per_subject: int = 20
     pinn_fi: float = 0.2
+    kinematic_weight: float = 0.5
     features: FeatureConfig = FeatureConfig()
 
     def __post_init__(self) -> None:
         if not self.seeds:
             raise ValidationError("at least one seed", column="seeds", expected=">= 1 seed", actual=())
+        if not 0.0 < self.kinematic_weight < 1.0:
+            raise ValidationError("the hybrid rows' kinematic weight lies strictly between 0 and 1",
+                                  column="kinematic_weight", expected="0 < w < 1 (0 and 1 are rows already: "
+                                  "residual, profile only and the offset transfer)", actual=self.kinematic_weight)
         if self.max_stances_per_subject < 1:
             raise ValidationError("max_stances_per_subject must be >= 1", column="max_stances_per_subject",
                                   expected=">= 1", actual=self.max_stances_per_subject)
@@ -409,8 +429,13 @@ def evaluate(run_dir: str | Path, truth_root: str | Path | None = None, out_dir:
                 for mode in ("paper", "residual"):
                     score(f"{num}_{mode}", a, b, label, {s: v[mode] for s, v in by_row[(b, num)].items()},
                           kind="FatigueFusion", experiment=num, fsf=fsf, ftf=ftf, fi=fi, mode=mode)
-                score(f"{num}_{PROFILE_MODE}", a, b, label, {cfg.seeds[0]: profile_only[(b, num)]["residual"]},
+                alone = profile_only[(b, num)]["residual"]
+                score(f"{num}_{PROFILE_MODE}", a, b, label, {cfg.seeds[0]: alone},
                       kind="FatigueFusion", experiment=num, fsf=fsf, ftf=ftf, fi=fi, mode=PROFILE_MODE)
+                kin = ff.kinematic_profile(label, visit, stances)[0]
+                hybrid = sa.source_q + mix_kinematic(alone - sa.source_q, kin[None], cfg.kinematic_weight)
+                score(f"{num}_{HYBRID_MODE}", a, b, label, {cfg.seeds[0]: hybrid},
+                      kind="FatigueFusion", experiment=num, fsf=fsf, ftf=ftf, fi=fi, mode=HYBRID_MODE)
             # what a synthesis that knew the truth would return from this source: A's held-out
             # stances plus the true fatigue effect of B's profile on A (the floor of the MAE to the
             # true target, which carries the source's own IK error, and the pattern the truth has)
@@ -426,7 +451,7 @@ def evaluate(run_dir: str | Path, truth_root: str | Path | None = None, out_dir:
             mean_b = stances.q[fat & (sub_of == b)]
             score("baseline_subject_mean_B", a, b, b, {0: mean_b}, kind="baseline",
                   experiment="B's mean fatigued stance", fsf="B", ftf="-", fi=0.0, mode="-")
-            offset = (stances.q[fat & (sub_of == b)].mean(axis=0) - stances.q[ctl & (sub_of == b)].mean(axis=0))
+            offset = ff.kinematic_profile(b, visit, stances)[0]  # B's mean fatigued minus control stance
             score("baseline_offset_transfer", a, b, b, {0: sa.source_q + offset[None]}, kind="baseline",
                   experiment="A + B's mean fatigued-minus-control stance", fsf="B", ftf="-", fi=0.0, mode="-")
 
@@ -467,13 +492,16 @@ def evaluate(run_dir: str | Path, truth_root: str | Path | None = None, out_dir:
                 ratio = med_f[b] / med_c[a] if tempo else 1.0
                 for s in cfg.seeds:
                     jobs.append(_Job(b, s, ABLATION_FI if cc else 0.0, ae, ratio))
-                    keys.append((num, ratio))
-        for (num, ratio), out_q in zip(keys, sa.run(jobs)):
+                    keys.append((num, ratio, b))
+        for (num, ratio, b), out_q in zip(keys, sa.run(jobs)):
+            kin = ff.kinematic_profile(b, visit, stances)[0]
+            out_q[HYBRID_MODE] = sa.source_q + mix_kinematic(out_q["residual"] - sa.source_q, kin[None],
+                                                             cfg.kinematic_weight)
             for mode, q in out_q.items():
                 gen.setdefault((num, mode), []).append(to_percent(q[..., _ANGLES]))
                 gen_d.setdefault((num, mode), []).append(sa.sub.duration_s * ratio)
     for num, ae, cc, tempo in ABLATIONS:
-        for mode in ("paper", "residual"):
+        for mode in ("paper", "residual", HYBRID_MODE):
             f = feats.features(np.concatenate(gen[(num, mode)]), np.concatenate(gen_d[(num, mode)])) / f_scale
             table2_rows.append({"version": num, "cvae": "x", "ae": "x" if ae else "-", "3cc": "x" if cc else "-",
                                 "tempo": "x" if tempo else "-", "mode": mode, "fid": fid(real_f, f),
@@ -555,7 +583,7 @@ def _summary(table1: pd.DataFrame, per_pair: pd.DataFrame, table2: pd.DataFrame)
         mode: {"fid_full": float(t2.loc[("VI", mode), "fid"]), "fid_cvae_only": float(t2.loc[("I", mode), "fid"]),
                "full_below_cvae_only": bool(t2.loc[("VI", mode), "fid"] < t2.loc[("I", mode), "fid"]),
                "diversity_full_vs_real": float(t2.loc[("VI", mode), "diversity"] / gt_div)}
-        for mode in ("paper", "residual")}
+        for mode in ("paper", "residual", HYBRID_MODE)}
     src = table2[table2["version"] == "source stances"]
     if len(src):
         goals["table_II"]["diversity_source_stances_vs_real"] = float(src["diversity"].iloc[0] / gt_div)

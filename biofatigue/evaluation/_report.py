@@ -68,12 +68,23 @@ def write_evaluation(out: Path, table1: pd.DataFrame, table2: pd.DataFrame, per_
                         "change (true target minus A's true non-fatigued walk), i.e. the error against the true "
                         "target seen from the source, without the source's own IK error that the MAE to the true "
                         "target carries (its floor is the reference row's). "
-                        "Mean +- sd over seeds; every ordered pair (A, B != A).\n\n" + table_one_markdown(table1))
+                        "Mean +- sd over seeds; every ordered pair (A, B != A). Modes: paper (FD's output is the "
+                        "motion), residual (the source plus FD(T') - FD(T'_nf)), residual, profile only (without "
+                        "the CVAE decoder's correction), hybrid (that variant's change mixed "
+                        f"{1 - cfg.kinematic_weight:g} : {cfg.kinematic_weight:g} with the profile subject's "
+                        "measured kinematic fatigue change, its mean fatigued minus non-fatigued stance in the "
+                        "run: `biofatigue synthesize --no-cvae-correction --kinematic-weight "
+                        f"{cfg.kinematic_weight:g}`).\n\n" + table_one_markdown(table1))
     write_text_atomic(out / "table_II.md", "# Table II: ablation (FID, Diversity)\n\n" + note
                       + "FID and Diversity in a motion-feature space trained on the run's real stances, "
                         "against the run's fatigued stances (ground truth: one half against the other). "
                         "Every synthesized set starts from the held-out non-fatigued source stances "
-                        "(source stances: those stances as given), so its Diversity is bounded by theirs.\n\n"
+                        "(source stances: those stances as given), so its Diversity is bounded by theirs. "
+                        "Modes: paper (FD's output is the motion), residual (the source plus FD(T') - FD(T'_nf)), "
+                        "hybrid (the residual change mixed "
+                        f"{1 - cfg.kinematic_weight:g} : {cfg.kinematic_weight:g} with the profile subject's "
+                        "measured kinematic fatigue change, `--kinematic-weight "
+                        f"{cfg.kinematic_weight:g}`).\n\n"
                       + table_two_markdown(table2))
     paths["table_I_md"], paths["table_II_md"] = out / "table_I.md", out / "table_II.md"
     # the arrays compared: per row the synthesized mean stances of every pair and seed; the

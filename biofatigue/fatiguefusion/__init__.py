@@ -7,12 +7,12 @@ Not to be confused with :mod:`biofatigue.generator`, which writes synthetic DUO-
 """
 
 from biofatigue.fatiguefusion._chain import (JOINT_TORQUE_COLUMNS, MODES, FatigueFusion, StanceBatch,
-                                             SynthesisConfig, SynthesisResult, outputs_of, parse_profiles,
-                                             read_schedule, write_outputs)
+                                             SynthesisConfig, SynthesisResult, mix_kinematic, outputs_of,
+                                             parse_profiles, read_schedule, write_outputs)
 from biofatigue.fatiguefusion._source import Q_COLUMNS, SourceMotion, load_source, source_model
 
 __all__ = [
     "JOINT_TORQUE_COLUMNS", "MODES", "FatigueFusion", "Q_COLUMNS", "SourceMotion", "StanceBatch",
-    "SynthesisConfig", "SynthesisResult", "load_source", "outputs_of", "parse_profiles",
+    "SynthesisConfig", "SynthesisResult", "load_source", "mix_kinematic", "outputs_of", "parse_profiles",
     "read_schedule", "source_model", "write_outputs",
 ]

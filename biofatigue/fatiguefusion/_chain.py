@@ -22,6 +22,11 @@ times the source's mass (x height) over the label's (:meth:`FatigueFusion.profil
 same FusionAE, so that the surrogates' own errors (FD's 2-6 deg) cancel and an unchanged
 torque gives an unchanged motion; ``"paper"`` takes FD's output as the motion, as the paper's
 chain does (the reproduction). Both are measured side by side in ``biofatigue evaluate``.
+
+``kinematic_weight`` w > 0 mixes the chain's stance change with the profiles' measured kinematic
+fatigue change (their mean fatigued minus mean non-fatigued stance in the run):
+``(1 - w) change + w kinematic``. The two estimate the same fatigue effect with errors that are
+only partly alike, so their mean can beat both (the ``hybrid`` rows of ``biofatigue evaluate``).
 """
 
 from __future__ import annotations
@@ -46,6 +51,7 @@ from biofatigue.io import write_table
 from biofatigue.model import write_model
 from biofatigue.learn import (
     load_model,
+    load_run,
     stances_in_model_form,
     StanceSet,
     mirror,
@@ -97,6 +103,11 @@ class SynthesisConfig:
         stances only; z then plays no part). Both measured in ``biofatigue evaluate``.
     mode
         ``"residual"`` or ``"paper"`` (module doc).
+    kinematic_weight
+        Share of the synthesized change taken from the profiles' own measured kinematic fatigue
+        change (their mean fatigued minus mean non-fatigued stance in the run, mixed with the
+        fusion weights; :meth:`FatigueFusion.kinematic_profile`); the chain's change has the
+        rest. 0: the chain alone (the paper's); 1: a per-phase kinematic offset transfer.
     z
         ``"sample"`` (z ~ N(0, I) from ``seed``) or ``"mean"`` (z = 0).
     seed
@@ -126,6 +137,7 @@ class SynthesisConfig:
     use_tempo: bool = True
     cvae_correction: bool = True
     mode: str = "residual"
+    kinematic_weight: float = 0.0
     z: str = "sample"
     seed: int = 0
     taper_frac: float = 0.1
@@ -152,6 +164,10 @@ class SynthesisConfig:
         if not (isinstance(self.intensity, (int, float)) and 0.0 <= float(self.intensity) <= 1.0):
             raise ValidationError("fatigue intensity must lie in [0, 1]", column="--intensity",
                                   expected="0 <= FI <= 1 (0.2 = capacity floor 0.8)", actual=self.intensity)
+        if not (isinstance(self.kinematic_weight, (int, float)) and 0.0 <= float(self.kinematic_weight) <= 1.0):
+            raise ValidationError("kinematic weight must lie in [0, 1]", column="--kinematic-weight",
+                                  expected="0 (the chain alone) .. 1 (the profiles' kinematic change alone)",
+                                  actual=self.kinematic_weight)
         if self.mode not in MODES:
             raise ValidationError("unknown synthesis mode", column="--mode", expected=list(MODES), actual=self.mode)
         if self.z not in ("sample", "mean"):
@@ -294,6 +310,16 @@ class SynthesisResult:
     record: dict[str, Any] = field(default_factory=dict)
 
 
+def mix_kinematic(change: np.ndarray, kinematic: np.ndarray | None, weight: float) -> np.ndarray:
+    """The chain's stance change with a share ``weight`` of the profiles' measured kinematic
+    change (``SynthesisConfig.kinematic_weight``): ``(1 - weight) change + weight kinematic``."""
+    if weight == 0.0:
+        return change
+    if kinematic is None:
+        raise ValueError("a kinematic weight > 0 needs the profiles' kinematic change")
+    return (1.0 - weight) * change + weight * kinematic
+
+
 def _manifest_sha(folder: Path) -> str:
     return sha256_file(folder / "manifest.json")
 
@@ -328,6 +354,7 @@ class FatigueFusion:
                                       expected=self.frames_per_stance, actual=self.models[n].shapes["n_frames"])
         #: (mass kg, height m) of the profile labels (``RUN_DIR/subjects.csv``)
         self.label_sizes = subject_sizes(self.run_dir)
+        self._kinematic: dict[tuple[str, str | None], tuple[np.ndarray, dict[str, Any]]] = {}
         if list(self.models["cvae"].shapes["columns"]) != list(T_COLUMNS):
             raise ValidationError("the CVAE's torque columns are not the project's", path=folder / "cvae",
                                   expected=list(T_COLUMNS), actual=self.models["cvae"].shapes["columns"])
@@ -490,6 +517,50 @@ class FatigueFusion:
             out.append((per_stance, info))
         return out
 
+    def kinematic_profile(self, label: str, visit: str | None = None,
+                          stances: StanceSet | None = None) -> tuple[np.ndarray, dict[str, Any]]:
+        """The label's measured fatigue change of the motion: (G, 18) its mean fatigued minus
+        its mean non-fatigued stance in the models' form (the CVAE's stances of the run), and
+        what it was taken from.
+
+        ``visit``: the visit of both walks; None: the visit of the fatigued walk the tempo
+        profile takes (:meth:`tempo_map`). ``stances``: the run's stances loaded already with
+        the CVAE's data settings (else the label's walks are read, once per label and visit).
+        """
+        key = (label, visit)
+        if key in self._kinematic:
+            return self._kinematic[key]
+        if visit is None:
+            visit = self._fatigue_trial(label, option="--kinematic-weight").name.partition("_")[0]
+        cvae = self.models["cvae"]
+        if stances is None:
+            stances = load_run(self.run_dir, cvae.data_config, accelerations=False, torques=False, subjects=[label])
+        idx = stances.index
+        in_visit = (idx["visit"].to_numpy() == visit) & (idx["subject"].to_numpy() == label)
+        fat = in_visit & (idx["condition"].to_numpy() == "fatigue")
+        ctl = in_visit & (idx["condition"].to_numpy() == "control")
+        if not fat.any() or not ctl.any():
+            raise ValidationError("the profile subject lacks a fatigued or a non-fatigued walk in the run",
+                                  path=self.run_dir / label, column="--kinematic-weight",
+                                  expected=f"{visit}_fatigue and {visit}_control stances ({cvae.data_config.foot} foot)",
+                                  actual=f"{int(fat.sum())} fatigued, {int(ctl.sum())} non-fatigued")
+        change = stances.q[fat].astype(np.float64).mean(axis=0) - stances.q[ctl].astype(np.float64).mean(axis=0)
+        info = {"visit": visit, "foot": cvae.data_config.foot, "stances_fatigue": int(fat.sum()),
+                "stances_control": int(ctl.sum())}
+        self._kinematic[key] = (change, info)
+        return change, info
+
+    def kinematic_change(self, cfg: SynthesisConfig, weights: np.ndarray) -> np.ndarray:
+        """The profiles' kinematic fatigue changes mixed with the fusion ``weights``: (G, 18) for
+        static weights, (S, G, 18) per stance (the source's own state, first column, adds none)."""
+        g = self.frames_per_stance
+        kin = np.stack([np.zeros((g, len(Q_COLUMNS))) if lab == SOURCE_LABEL else self.kinematic_profile(lab)[0]
+                        for lab in cfg.labels])
+        w = np.asarray(weights, np.float64)
+        if w.ndim == 1:
+            return np.einsum("n,ngc->gc", w, kin)
+        return np.einsum("sn,ngc->sgc", w[:, 1:], kin)
+
     def fuse(self, inputs: list[np.ndarray], weights: np.ndarray, use_ae: bool) -> np.ndarray:
         """FusionAE: decode(sum_n W_n encode(x_n)); ``weights`` (N,) static or (S, N) per stance.
         Without the AE: the weighted mean of the torques."""
@@ -550,6 +621,8 @@ class FatigueFusion:
         if cfg.mode == "residual":
             t_own = self.fuse([t_nf], np.ones(1), cfg.use_fusion_ae)
             out["q_nf_hat"] = self.forward_dynamics(t_own, batch.duration_s, src)
+        if cfg.kinematic_weight > 0:
+            out["q_kin"] = self.kinematic_change(cfg, w)
         return out
 
     def stance_change(self, batch: StanceBatch, chain: dict[str, Any], cfg: SynthesisConfig) -> np.ndarray:
@@ -557,7 +630,7 @@ class FatigueFusion:
         restored); the pelvis translations are left to the post-processing (0 here)."""
         ref = chain["q_nf_hat"] if cfg.mode == "residual" else batch.q
         q0 = batch.q
-        q1 = q0 + (chain["q_f"] - ref)
+        q1 = q0 + mix_kinematic(chain["q_f"] - ref, chain.get("q_kin"), float(cfg.kinematic_weight))
         q0, q1 = _unmirrored(q0, batch.mirrored), _unmirrored(q1, batch.mirrored)
         rot = [Q_COLUMNS.index(c) for c in consts.PELVIS_ROTATIONS]
         tr = [Q_COLUMNS.index(c) for c in consts.PELVIS_TRANSLATIONS]
@@ -603,11 +676,11 @@ class FatigueFusion:
         return (TempoProfile.from_strides(strides, sampling_rate_hz=src.sampling_rate_hz, source=str(trial)),
                 f"{choice} (fatigued walk {trial.name}, {reference_foot} foot)")
 
-    def _fatigue_trial(self, label: str) -> Path:
+    def _fatigue_trial(self, label: str, option: str = "--tempo") -> Path:
         sub = self.run_dir / label
         trials = sorted(p for p in sub.glob("*_fatigue") if p.is_dir()) if sub.is_dir() else []
         if not trials:
-            raise ValidationError("no fatigued walk of this subject in the run", path=sub, column="--tempo",
+            raise ValidationError("no fatigued walk of this subject in the run", path=sub, column=option,
                                   expected=f"source, profile, a subject of the run ({', '.join(self.subjects)}) "
                                            "or a stride-table CSV", actual=label)
         return trials[0]
@@ -629,8 +702,14 @@ class FatigueFusion:
         -------
         SynthesisResult
         """
-        t0 = time.perf_counter()
         self.check_labels(cfg.labels)
+        t_read = time.perf_counter()
+        if cfg.kinematic_weight > 0:  # the profiles' walks read once per label, timed apart like the models' loading
+            for lab in cfg.labels:
+                if lab != SOURCE_LABEL:
+                    self.kinematic_profile(lab)
+        t0 = time.perf_counter()
+        t_read = t0 - t_read
         beyond = self.beyond_ae_training(cfg)
         if beyond:
             log.warning("%s", beyond)
@@ -713,8 +792,14 @@ class FatigueFusion:
                                            "re-timed like the output where the tempo changed)"},
             **post,
             "intensity": chain["intensity"],
+            "kinematic_profiles": ({lab: self.kinematic_profile(lab)[1] for lab in cfg.labels if lab != SOURCE_LABEL}
+                                   if cfg.kinematic_weight > 0 else {}),
+            "kinematic_weight_note": "share of the synthesized change that is the profiles' measured mean fatigued "
+                                     "minus non-fatigued stance (kinematic_profiles: what it was taken from); the "
+                                     "chain's change has the rest",
             "notes": list(src.notes) + ([beyond] if beyond else []),
-            "timing_s": {"chain": t_chain, "total": time.perf_counter() - t0},
+            "timing_s": {"chain": t_chain, "total": time.perf_counter() - t0,
+                         **({"kinematic_profiles_read": t_read} if cfg.kinematic_weight > 0 else {})},
         }
         return SynthesisResult(motion, torques, stance_q, chain["t"], batch, strides, record)
 

@@ -41,6 +41,7 @@ import json
 import logging
 from dataclasses import dataclass, field
 from pathlib import Path
+from collections.abc import Iterable
 from typing import Any
 
 import numpy as np
@@ -355,7 +356,8 @@ def subject_sizes(run_dir: Path) -> dict[str, tuple[float, float]]:
 
 
 def load_run(run_dir: str | Path, cfg: DataConfig | None = None, *,
-             accelerations: bool | None = None, torques: bool = True) -> StanceSet:
+             accelerations: bool | None = None, torques: bool = True,
+             subjects: Iterable[str] | None = None) -> StanceSet:
     """Assemble every usable stance of a run directory.
 
     Trials that lack ``ik.mot``, ``id.sto`` or a stride table are skipped (listed in
@@ -374,6 +376,8 @@ def load_run(run_dir: str | Path, cfg: DataConfig | None = None, *,
     torques
         Read ``id.sto``; False: ``StanceSet.t`` is zeros and trials need no ``id.sto`` (for
         what needs the joint angles only).
+    subjects
+        Only these subjects' trials; None: every subject's.
 
     Returns
     -------
@@ -391,7 +395,10 @@ def load_run(run_dir: str | Path, cfg: DataConfig | None = None, *,
         raise ValidationError("run directory not found", path=run_dir)
     qs, ts, accs, rows, skipped = [], [], [], [], []
     sizes = subject_sizes(run_dir)
+    wanted = None if subjects is None else set(subjects)
     for subject, visit, condition, trial_dir in _trial_dirs(run_dir):
+        if wanted is not None and subject not in wanted:
+            continue
         needed = [trial_dir / IK_FILE] + ([trial_dir / ID_FILE] if torques else [])
         has_strides = (trial_dir / STRIDES_FILE).is_file() or any(
             (trial_dir / foot_strides_file(f)).is_file() for f in ("right", "left"))

@@ -49,10 +49,12 @@ def evaluation(fusion_run, tmp_path_factory):
 def test_tables_and_their_arrays(evaluation):
     t1 = pd.read_csv(evaluation / "table_I.csv")
     t2 = pd.read_csv(evaluation / "table_II.csv")
-    assert len(t1) == 6 * 3 + 1 + 5 and set(t1["mode"]) >= {"paper", "residual", "residual, profile only"}
-    assert len(t2) == 2 + 6 * 2 and list(t2["version"].iloc[:2]) == ["ground truth", "source stances"]
+    assert len(t1) == 6 * 4 + 1 + 5
+    assert set(t1["mode"]) >= {"paper", "residual", "residual, profile only", "hybrid"}
+    assert len(t2) == 2 + 6 * 3 and list(t2["version"].iloc[:2]) == ["ground truth", "source stances"]
+    assert list(t2["mode"].iloc[2:5]) == ["paper", "residual", "hybrid"]
     assert (t1["n_pairs"] == 6).all()  # 3 subjects: 6 ordered pairs
-    one_seed = t1["kind"].isin(["baseline", "reference"]) | (t1["mode"] == "residual, profile only")
+    one_seed = t1["kind"].isin(["baseline", "reference"]) | t1["mode"].isin(["residual, profile only", "hybrid"])
     assert ((t1["n_seeds"] == 2) | (one_seed & (t1["n_seeds"] == 1))).all()
     for name in ("table_I.md", "table_II.md", "summary.json", "curves_table_I.png", "progressive_synthesis.png",
                  "evaluation.run.json"):
@@ -83,6 +85,14 @@ def test_tables_and_their_arrays(evaluation):
     assert float(t.loc["reference_true_effect", "effect_r_mean"]) == pytest.approx(1.0, abs=1e-5)
     true_effect = np.abs(d["true_target"] - refs["true_control_a"]).mean()
     assert float(t.loc["baseline_identity", "mae_effect_mean"]) == pytest.approx(true_effect, rel=1e-4)
+    # the hybrid (kinematic weight 0.5): half the profile-only change, half B's measured
+    # kinematic change, i.e. the mean of that row and the offset transfer, pair by pair
+    hybrid, alone = np.load(folder / "III_hybrid.npz"), np.load(folder / "III_residual, profile only.npz")
+    offset = np.load(folder / "baseline_offset_transfer.npz")
+    np.testing.assert_allclose(hybrid["synthesized"], 0.5 * alone["synthesized"] + 0.5 * offset["synthesized"],
+                               atol=1e-4)
+    assert np.abs(hybrid["synthesized"] - alone["synthesized"]).max() > 1e-3
+    assert "--kinematic-weight 0.5" in (evaluation / "table_I.md").read_text()
     summary = json.loads((evaluation / "summary.json").read_text())
     assert {"true_target_best_fatiguefusion_row", "table_II", "note"} <= set(summary)
 

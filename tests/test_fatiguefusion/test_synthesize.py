@@ -6,6 +6,7 @@ import hashlib
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import pytest
 
 from biofatigue import consts
@@ -209,6 +210,50 @@ def test_progressive_fatigue_grows_over_the_motion(chain):
     assert np.all(np.diff(w[order, 1]) >= 0) and w[order[0], 1] < 0.1 and w[order[-1], 1] > 0.9
 
 
+def test_kinematic_weight_mixes_in_the_profiles_measured_change(chain, fusion_data, tmp_path):
+    """--kinematic-weight w: each stance's change is (1 - w) the chain's plus w the profile
+    subject's measured kinematic fatigue change, its mean fatigued minus non-fatigued stance in
+    the run (this run's IK is the generator's truth, so that change is the true one)."""
+    from biofatigue.evaluation import true_stances
+    from biofatigue.fatiguefusion import Q_COLUMNS, SynthesisConfig
+
+    ff, src, model = chain
+    kin, info = ff.kinematic_profile("sub_02")
+    assert info["visit"] == "st" and info["stances_fatigue"] > 0 and info["stances_control"] > 0
+    truth = fusion_data / "truth" / "sub_02"
+    g = ff.frames_per_stance
+    true = []
+    for c in ("fatigue", "control"):
+        # the stances as this run has them (the true contact events, not the planned ones)
+        strides = pd.read_csv(truth / f"st_{c}_right_foot_strides.csv")
+        path = tmp_path / f"{c}_strides.csv"
+        strides.drop(columns=[k for k in strides.columns if k.startswith("plan_")]).to_csv(path, index=False)
+        true.append(true_stances(truth / f"st_{c}_coordinates.mot", path, g).mean(axis=0))
+    joints = [i for i, c in enumerate(Q_COLUMNS) if not c.startswith("pelvis_")]
+    true_change = (true[0] - true[1])[:, joints]
+    assert np.abs(true_change).mean() > 0.2  # deg: a fatigue change to recover
+    np.testing.assert_allclose(kin[:, joints], true_change, atol=0.01)
+    batch = ff.encode(src)
+
+    def change(w):
+        cfg = SynthesisConfig(profiles=(("sub_02", 1.0),), z="mean", tempo="source", cvae_correction=False,
+                              kinematic_weight=w)
+        return ff.stance_change(batch, ff.stance_chain(batch, src, cfg), cfg)
+
+    d0, d1, dh = change(0.0), change(1.0), change(0.5)
+    np.testing.assert_allclose(dh[..., joints], 0.5 * (d0 + d1)[..., joints], atol=1e-9)
+    right = ~batch.mirrored
+    np.testing.assert_allclose(d1[right][..., joints], np.broadcast_to(kin[:, joints], d1[right][..., joints].shape),
+                               atol=1e-9)
+    assert np.abs(d1 - d0)[..., joints].max() > 0.1
+    # progressive: the source's own state (the first weight) adds no kinematic change
+    cfg = SynthesisConfig(profiles=(("sub_02", 1.0),), progressive=True, kinematic_weight=0.5)
+    w = ff.stance_weights(batch, src, cfg)
+    np.testing.assert_allclose(ff.kinematic_change(cfg, w), w[:, 1, None, None] * kin[None], atol=1e-12)
+    rec = _run(ff, src, model, kinematic_weight=0.5).record
+    assert rec["control_variables"]["kinematic_weight"] == 0.5 and rec["kinematic_profiles"]["sub_02"] == info
+
+
 def test_tempo_changes_the_timing(chain, tmp_path):
     ff, src, model = chain
     same = _run(ff, src, model, tempo="source")
@@ -234,8 +279,8 @@ def _standing(tmp_path: Path, truth: Path) -> Path:
     return path
 
 
-@pytest.mark.parametrize("case", ["unknown_profile", "weights", "intensity", "no_stance", "model_lacks",
-                                  "motion_lacks", "onto_input", "not_mot"])
+@pytest.mark.parametrize("case", ["unknown_profile", "weights", "intensity", "kinematic_weight", "no_stance",
+                                  "model_lacks", "motion_lacks", "onto_input", "not_mot"])
 def test_bad_inputs_are_one_line_errors_with_no_output(case, fusion_run, fusion_data, tmp_path, capsys):
     truth = fusion_data / "truth" / "sub_01" / "st_control_coordinates.mot"
     out = tmp_path / "out" / "x.mot"
@@ -245,6 +290,7 @@ def test_bad_inputs_are_one_line_errors_with_no_output(case, fusion_run, fusion_
         "unknown_profile": base + ["--profile", "sub_99"],
         "weights": base + ["--profile", "sub_02=0.6,sub_03=0.6"],
         "intensity": base + ["--profile", "sub_02", "--intensity", "1.5"],
+        "kinematic_weight": base + ["--profile", "sub_02", "--kinematic-weight", "-0.5"],
         "no_stance": ["synthesize", str(fusion_run), str(_standing(tmp_path, truth)), "--profile", "sub_02",
                       "--out", str(out), *size],
         "onto_input": None,
@@ -270,6 +316,7 @@ def test_bad_inputs_are_one_line_errors_with_no_output(case, fusion_run, fusion_
     assert rc == 2, err
     assert len(err.splitlines()) == 1 and "Traceback" not in err
     expected = {"unknown_profile": "unknown fatigue profile", "weights": "sum to 1", "intensity": "[0, 1]",
+                "kinematic_weight": "kinematic weight must lie in [0, 1]",
                 "no_stance": "stance", "model_lacks": "extra_angle", "motion_lacks": "knee_angle_r",
                 "onto_input": "write over", "not_mot": ".mot"}[case]
     assert expected in err
