@@ -42,6 +42,10 @@ def main() -> None:
     ap.add_argument("--minutes", type=float, default=1.0)
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--profile", default="sub_02")
+    ap.add_argument("--kinematic-weight", type=float, default=0.0,
+                    help="the hybrid (with --no-cvae-correction: Table I's hybrid rows); the profile's "
+                         "walks are read once before the timed runs, timed apart")
+    ap.add_argument("--no-cvae-correction", action="store_true")
     ap.add_argument("--threads", type=int, default=1,
                     help="torch CPU threads (1: the figure per core; `biofatigue synthesize` uses torch's default)")
     args = ap.parse_args()
@@ -64,7 +68,12 @@ def main() -> None:
         model, _ = source_model(src)
         t_src = time.perf_counter() - t
         walk_s = float(src.time_s[-1] - src.time_s[0])
-        cfg = SynthesisConfig(profiles=((args.profile, 1.0),), intensity=0.2)
+        cfg = SynthesisConfig(profiles=((args.profile, 1.0),), intensity=0.2, kinematic_weight=args.kinematic_weight,
+                              cvae_correction=not args.no_cvae_correction)
+        t = time.perf_counter()
+        if cfg.kinematic_weight > 0:
+            ff.kinematic_profile(args.profile)
+        t_kin = time.perf_counter() - t
         totals, chains = [], []
         for _ in range(args.repeat):
             t = time.perf_counter()
@@ -74,7 +83,9 @@ def main() -> None:
     tot, ch = float(np.median(totals)), float(np.median(chains))
     print(f"walk: {walk_s:.1f} s, {len(src.motion)} frames at {src.sampling_rate_hz:g} Hz "
           f"({'generated' if not args.source else args.source}; generation {t_gen:.1f} s)")
-    print(f"model loading {t_load:.2f} s; reading the source, its model and events {t_src:.2f} s")
+    print(f"model loading {t_load:.2f} s; reading the source, its model and events {t_src:.2f} s"
+          + (f"; the profile's walks (kinematic change) {t_kin:.2f} s" if args.kinematic_weight > 0 else ""))
+    print(f"settings: kinematic weight {cfg.kinematic_weight:g}, CVAE correction {cfg.cvae_correction}")
     print(f"synthesize (median of {args.repeat}): {tot:.3f} s = {walk_s / tot:.0f}x real time")
     print(f"  learned chain and blending: {ch:.3f} s = {walk_s / ch:.0f}x real time")
     print(f"  post-processing (tempo decode, ranges, forward kinematics of the feet, skate fix): {tot - ch:.3f} s")

@@ -565,6 +565,16 @@ def _summary(table1: pd.DataFrame, per_pair: pd.DataFrame, table2: pd.DataFrame)
         "effect_r_best_row": float(transfer.loc[best, "effect_r_mean"]),
         "goal_effect_r": ">= 0.5",
     }
+    # how much of that is the few source stances' noise: the pairs' differences to the best
+    # baseline, their share below it and a bootstrap over the pairs (seeded)
+    best_base = base["mae_true_mean"].idxmin()
+    per = per_pair.groupby(["row", "A", "B"])["mae_true"].mean()
+    diff = (per.loc[best] - per.loc[best_base]).to_numpy()
+    boot = np.random.default_rng(0).choice(diff, size=(2000, len(diff))).mean(axis=1)
+    goals["true_target_best_vs_best_baseline"] = {
+        "baseline": best_base, "mean_difference_deg": float(diff.mean()),
+        "bootstrap_95_over_pairs_deg": [float(np.percentile(boot, 2.5)), float(np.percentile(boot, 97.5))],
+        "share_of_pairs_below": float(np.mean(diff < 0)), "n_pairs": int(len(diff))}
     if "reference_true_effect" in t.index:
         ref = t.loc["reference_true_effect"]
         goals["reference_true_effect"] = {

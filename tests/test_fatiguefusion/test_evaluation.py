@@ -95,6 +95,15 @@ def test_tables_and_their_arrays(evaluation):
     assert "--kinematic-weight 0.5" in (evaluation / "table_I.md").read_text()
     summary = json.loads((evaluation / "summary.json").read_text())
     assert {"true_target_best_fatiguefusion_row", "table_II", "note"} <= set(summary)
+    # the best row against the best baseline, pair by pair, from the per-pair table
+    vs = summary["true_target_best_vs_best_baseline"]
+    per = per_pair.groupby(["row", "A", "B"])["mae_true"].mean()
+    diff = per.loc[summary["true_target_best_fatiguefusion_row"]] - per.loc[vs["baseline"]]
+    # (the CSV holds 6 significant digits)
+    assert vs["mean_difference_deg"] == pytest.approx(float(diff.mean()), abs=1e-5) and vs["n_pairs"] == 6
+    assert vs["share_of_pairs_below"] == pytest.approx(float((diff < 0).mean()))
+    lo, hi = vs["bootstrap_95_over_pairs_deg"]
+    assert diff.min() <= lo <= vs["mean_difference_deg"] <= hi <= diff.max()
 
 
 def test_evaluate_refuses_a_run_without_models(tmp_path, capsys):
