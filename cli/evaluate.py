@@ -52,8 +52,9 @@ def evaluate(run_dir: Path, truth: Path | None, out: Path | None, seeds: str, vi
                f"{s['true_target_mae_best_fatiguefusion']:.2f} deg (beats every baseline: "
                f"{s['true_target_best_beats_every_baseline']}), fatigue-effect r {s['effect_r_best_row']:.2f}")
     vs = s["true_target_best_vs_best_baseline"]
-    click.echo(f"  against {vs['baseline']}: {vs['mean_difference_deg']:+.3f} deg (95 % bootstrap over the pairs "
-               f"{vs['bootstrap_95_over_pairs_deg'][0]:+.3f} .. {vs['bootstrap_95_over_pairs_deg'][1]:+.3f}), "
+    lo, hi = vs["bootstrap_95_over_source_subjects_deg"]
+    click.echo(f"  against {vs['baseline']}: {vs['mean_difference_deg']:+.3f} deg (95 % bootstrap over the source "
+               f"subjects {lo:+.3f} .. {hi:+.3f}), "
                f"below it in {vs['share_of_pairs_below']:.0%} of {vs['n_pairs']} pairs")
     click.echo(f"true effect: best FatigueFusion row {s['effect_mae_best_fatiguefusion_row']} MAE "
                f"{s['effect_mae_best_fatiguefusion']:.2f} deg (identity: "

@@ -89,10 +89,10 @@ def synthesize(run_dir: Path, source: str, out: Path, profile: str, progressive:
         raise click.UsageError("--progressive and --schedule exclude each other")
     cfg = SynthesisConfig(profiles=parse_profiles(profile), progressive=progressive,
                           schedule=str(schedule) if schedule else None, tempo=tempo,
-                          intensity=intensity if np.isfinite(intensity) else -1.0, use_fusion_ae=not no_fusion_ae,
+                          intensity=intensity, use_fusion_ae=not no_fusion_ae,
                           use_intensity=not no_intensity, use_tempo=not no_tempo,
                           cvae_correction=not no_cvae_correction, mode=mode, z=z,
-                          kinematic_weight=kinematic_weight if np.isfinite(kinematic_weight) else -1.0,
+                          kinematic_weight=kinematic_weight,
                           seed=seed, foot_skate_fix=not no_skate_fix)
     ff = FatigueFusion(run_dir, device=device)
     ff.check_labels(cfg.labels)

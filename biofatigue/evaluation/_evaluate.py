@@ -29,11 +29,12 @@ residual mode's variant with the CVAE label's fatigue profile alone (``residual,
 only``: without the decoder's correction from (T_nf, z, L), which is learned on the label's own
 subject's stances only and does not carry over to another subject's; one seed, as z plays no
 part there), the ``hybrid`` (that variant's change mixed with the profile subject's measured
-kinematic fatigue change, ``EvaluationConfig.kinematic_weight``, half by default; at 1 it would
-be the offset transfer below), and the baselines: identity (A's non-fatigued stance returned), Fatigue-PINN style (3CC-lambda at FI
+kinematic fatigue change, ``EvaluationConfig.kinematic_weight``, half by default; at 1 the FSF ->
+B rows would be the offset transfer below), and the baselines: identity (A's non-fatigued stance returned), Fatigue-PINN style (3CC-lambda at FI
 20 % on A's own torques through the surrogate FD, both modes), B's mean fatigued stance (a
-decoder that ignores A), and the per-phase mean kinematic offset transfer (A plus B's mean
-fatigued-minus-non-fatigued stance). One reference row, ``source + true fatigue effect``, is
+decoder that ignores A), the per-phase mean kinematic offset transfer (A plus B's mean
+fatigued-minus-non-fatigued stance), and that offset times the hybrid's kinematic weight (the
+hybrid without the chain: what shrinking a noisy offset alone gains). One reference row, ``source + true fatigue effect``, is
 what a synthesis that knew the truth would return: its MAE to the true target is the floor every
 method shares, and its "closer to GT_B" share is the paper's pattern as the truth has it (on the
 generator's data the true target, A's walk with B's fatigue, stays closer to A's fatigued walk
@@ -137,8 +138,8 @@ class EvaluationConfig:
             raise ValidationError("at least one seed", column="seeds", expected=">= 1 seed", actual=())
         if not 0.0 < self.kinematic_weight < 1.0:
             raise ValidationError("the hybrid rows' kinematic weight lies strictly between 0 and 1",
-                                  column="kinematic_weight", expected="0 < w < 1 (0 and 1 are rows already: "
-                                  "residual, profile only and the offset transfer)", actual=self.kinematic_weight)
+                                  column="kinematic_weight", expected="0 < w < 1 (at 0 the hybrid is the residual, "
+                                  "profile only row; at 1, on the FSF -> B rows, the offset transfer)", actual=self.kinematic_weight)
         if self.max_stances_per_subject < 1:
             raise ValidationError("max_stances_per_subject must be >= 1", column="max_stances_per_subject",
                                   expected=">= 1", actual=self.max_stances_per_subject)
@@ -278,6 +279,12 @@ class _Subject:
             q = q_f[k * n:(k + 1) * n]
             out.append({"paper": q, "residual": self.sub.q + q - self.own(j.ae)})
         return out
+
+
+def _hybrid(source_q: np.ndarray, synthesized: np.ndarray, kinematic: np.ndarray, weight: float) -> np.ndarray:
+    """The held-out stances of a hybrid: the synthesized change mixed with the profile's
+    kinematic change (:func:`biofatigue.fatiguefusion.mix_kinematic`, as the chain does)."""
+    return source_q + mix_kinematic(synthesized - source_q, kinematic[None], weight)
 
 
 def _subset(batch: StanceBatch, rows: np.ndarray) -> StanceBatch:
@@ -432,8 +439,8 @@ def evaluate(run_dir: str | Path, truth_root: str | Path | None = None, out_dir:
                 alone = profile_only[(b, num)]["residual"]
                 score(f"{num}_{PROFILE_MODE}", a, b, label, {cfg.seeds[0]: alone},
                       kind="FatigueFusion", experiment=num, fsf=fsf, ftf=ftf, fi=fi, mode=PROFILE_MODE)
-                kin = ff.kinematic_profile(label, visit, stances)[0]
-                hybrid = sa.source_q + mix_kinematic(alone - sa.source_q, kin[None], cfg.kinematic_weight)
+                hybrid = _hybrid(sa.source_q, alone, ff.kinematic_profile(label, visit, stances)[0],
+                                 cfg.kinematic_weight)
                 score(f"{num}_{HYBRID_MODE}", a, b, label, {cfg.seeds[0]: hybrid},
                       kind="FatigueFusion", experiment=num, fsf=fsf, ftf=ftf, fi=fi, mode=HYBRID_MODE)
             # what a synthesis that knew the truth would return from this source: A's held-out
@@ -454,6 +461,12 @@ def evaluate(run_dir: str | Path, truth_root: str | Path | None = None, out_dir:
             offset = ff.kinematic_profile(b, visit, stances)[0]  # B's mean fatigued minus control stance
             score("baseline_offset_transfer", a, b, b, {0: sa.source_q + offset[None]}, kind="baseline",
                   experiment="A + B's mean fatigued-minus-control stance", fsf="B", ftf="-", fi=0.0, mode="-")
+            # the hybrid without the chain (its change 0, the identity's): how much of the hybrid's
+            # gain is the shrinking of a noisy offset alone
+            w = cfg.kinematic_weight
+            score("baseline_offset_transfer_weighted", a, b, b, {0: sa.source_q + w * offset[None]}, kind="baseline",
+                  experiment=f"A + {w:g} x B's mean fatigued-minus-control stance (the hybrid without the chain)",
+                  fsf="B", ftf="-", fi=0.0, mode="-")
 
     per_pair = pd.DataFrame(rows)
     table1 = _table_one(per_pair)
@@ -494,9 +507,8 @@ def evaluate(run_dir: str | Path, truth_root: str | Path | None = None, out_dir:
                     jobs.append(_Job(b, s, ABLATION_FI if cc else 0.0, ae, ratio))
                     keys.append((num, ratio, b))
         for (num, ratio, b), out_q in zip(keys, sa.run(jobs)):
-            kin = ff.kinematic_profile(b, visit, stances)[0]
-            out_q[HYBRID_MODE] = sa.source_q + mix_kinematic(out_q["residual"] - sa.source_q, kin[None],
-                                                             cfg.kinematic_weight)
+            out_q[HYBRID_MODE] = _hybrid(sa.source_q, out_q["residual"], ff.kinematic_profile(b, visit, stances)[0],
+                                         cfg.kinematic_weight)
             for mode, q in out_q.items():
                 gen.setdefault((num, mode), []).append(to_percent(q[..., _ANGLES]))
                 gen_d.setdefault((num, mode), []).append(sa.sub.duration_s * ratio)
@@ -566,15 +578,21 @@ def _summary(table1: pd.DataFrame, per_pair: pd.DataFrame, table2: pd.DataFrame)
         "goal_effect_r": ">= 0.5",
     }
     # how much of that is the few source stances' noise: the pairs' differences to the best
-    # baseline, their share below it and a bootstrap over the pairs (seeded)
+    # baseline, their share below it, and a bootstrap over the source subjects (a subject's
+    # pairs share its source stances, so they are resampled together; seeded)
     best_base = base["mae_true_mean"].idxmin()
     per = per_pair.groupby(["row", "A", "B"])["mae_true"].mean()
-    diff = (per.loc[best] - per.loc[best_base]).to_numpy()
-    boot = np.random.default_rng(0).choice(diff, size=(2000, len(diff))).mean(axis=1)
+    diff = per.loc[best] - per.loc[best_base]
+    by_a = diff.groupby(level="A").agg(["sum", "count"])
+    draw = np.random.default_rng(0).integers(0, len(by_a), size=(2000, len(by_a)))
+    boot = by_a["sum"].to_numpy()[draw].sum(axis=1) / by_a["count"].to_numpy()[draw].sum(axis=1)
     goals["true_target_best_vs_best_baseline"] = {
         "baseline": best_base, "mean_difference_deg": float(diff.mean()),
-        "bootstrap_95_over_pairs_deg": [float(np.percentile(boot, 2.5)), float(np.percentile(boot, 97.5))],
-        "share_of_pairs_below": float(np.mean(diff < 0)), "n_pairs": int(len(diff))}
+        "bootstrap_95_over_source_subjects_deg": [float(np.percentile(boot, 2.5)), float(np.percentile(boot, 97.5))],
+        "share_of_pairs_below": float(np.mean(diff.to_numpy() < 0)), "n_pairs": int(len(diff)),
+        "n_source_subjects": int(len(by_a)),
+        "note": "the source subjects resampled with all their pairs; the row is the best of the transfer rows, "
+                "picked on these same pairs, which the interval does not allow for"}
     if "reference_true_effect" in t.index:
         ref = t.loc["reference_true_effect"]
         goals["reference_true_effect"] = {

@@ -84,7 +84,8 @@ def write_evaluation(out: Path, table1: pd.DataFrame, table2: pd.DataFrame, per_
                         "hybrid (the residual change mixed "
                         f"{1 - cfg.kinematic_weight:g} : {cfg.kinematic_weight:g} with the profile subject's "
                         "measured kinematic fatigue change, `--kinematic-weight "
-                        f"{cfg.kinematic_weight:g}`).\n\n"
+                        f"{cfg.kinematic_weight:g}`; that change is taken from the same real fatigued stances "
+                        "the FID is measured against).\n\n"
                       + table_two_markdown(table2))
     paths["table_I_md"], paths["table_II_md"] = out / "table_I.md", out / "table_II.md"
     # the arrays compared: per row the synthesized mean stances of every pair and seed; the

@@ -161,10 +161,12 @@ class SynthesisConfig:
         if len(set(labels)) != len(labels):
             raise ValidationError("a profile is named twice", column="--profile", expected="distinct labels",
                                   actual=labels)
-        if not (isinstance(self.intensity, (int, float)) and 0.0 <= float(self.intensity) <= 1.0):
+        if isinstance(self.intensity, bool) or not (isinstance(self.intensity, (int, float))
+                                                    and 0.0 <= float(self.intensity) <= 1.0):
             raise ValidationError("fatigue intensity must lie in [0, 1]", column="--intensity",
                                   expected="0 <= FI <= 1 (0.2 = capacity floor 0.8)", actual=self.intensity)
-        if not (isinstance(self.kinematic_weight, (int, float)) and 0.0 <= float(self.kinematic_weight) <= 1.0):
+        if isinstance(self.kinematic_weight, bool) or not (isinstance(self.kinematic_weight, (int, float))
+                                                           and 0.0 <= float(self.kinematic_weight) <= 1.0):
             raise ValidationError("kinematic weight must lie in [0, 1]", column="--kinematic-weight",
                                   expected="0 (the chain alone) .. 1 (the profiles' kinematic change alone)",
                                   actual=self.kinematic_weight)
@@ -311,11 +313,25 @@ class SynthesisResult:
 
 
 def mix_kinematic(change: np.ndarray, kinematic: np.ndarray | None, weight: float) -> np.ndarray:
-    """The chain's stance change with a share ``weight`` of the profiles' measured kinematic
-    change (``SynthesisConfig.kinematic_weight``): ``(1 - weight) change + weight kinematic``."""
+    """The chain's stance change with a share of the profiles' measured kinematic change.
+
+    Parameters
+    ----------
+    change
+        (N, G, C) the chain's change of each stance.
+    kinematic
+        (G, C) or (N, G, C) :meth:`FatigueFusion.kinematic_change`; may be None at weight 0.
+    weight
+        ``SynthesisConfig.kinematic_weight`` in [0, 1].
+
+    Returns
+    -------
+    ndarray
+        ``(1 - weight) change + weight kinematic`` (``change`` itself at weight 0).
+    """
     if weight == 0.0:
         return change
-    if kinematic is None:
+    if kinematic is None:  # a caller's bug, not the user's input (the config validates the weight)
         raise ValueError("a kinematic weight > 0 needs the profiles' kinematic change")
     return (1.0 - weight) * change + weight * kinematic
 
@@ -517,24 +533,70 @@ class FatigueFusion:
             out.append((per_stance, info))
         return out
 
+    def profile_visit(self, label: str) -> str:
+        """The visit whose walks stand for ``label``'s fatigue: the first of
+        :data:`biofatigue.consts.VISITS` (single task before dual task) in which the run holds both
+        its fatigued and its non-fatigued walk.
+
+        Raises
+        ------
+        ValidationError
+            No visit of the label has both walks in the run.
+        """
+        sub = self.run_dir / label
+        for visit in consts.VISITS:
+            if (sub / f"{visit}_fatigue").is_dir() and (sub / f"{visit}_control").is_dir():
+                return visit
+        present = sorted(p.name for p in sub.iterdir() if p.is_dir()) if sub.is_dir() else []
+        raise ValidationError("the profile subject lacks a fatigued and a non-fatigued walk of one visit in the run",
+                              path=sub, column="--kinematic-weight",
+                              expected=" or ".join(f"{v}_fatigue and {v}_control" for v in consts.VISITS),
+                              actual=present or "no trial folders")
+
+    def kinematic_labels(self, cfg: SynthesisConfig) -> list[str]:
+        """The profile labels whose kinematic change the synthesis takes (weight > 0, or any
+        label of a weight schedule; not the source's own state)."""
+        return [lab for lab, w in cfg.profiles if lab != SOURCE_LABEL and (w > 0 or cfg.schedule is not None)]
+
     def kinematic_profile(self, label: str, visit: str | None = None,
                           stances: StanceSet | None = None) -> tuple[np.ndarray, dict[str, Any]]:
-        """The label's measured fatigue change of the motion: (G, 18) its mean fatigued minus
-        its mean non-fatigued stance in the models' form (the CVAE's stances of the run), and
-        what it was taken from.
+        """The label's measured fatigue change of the motion.
 
-        ``visit``: the visit of both walks; None: the visit of the fatigued walk the tempo
-        profile takes (:meth:`tempo_map`). ``stances``: the run's stances loaded already with
-        the CVAE's data settings (else the label's walks are read, once per label and visit).
+        Its mean fatigued minus its mean non-fatigued stance of one visit, in the models' form
+        (the CVAE's stances of the run: right-foot form, heading-canonical). Without the
+        heading canonicalisation the pelvis rotation is left out (0): its mean over stances
+        walked in opposite directions says nothing about fatigue.
+
+        Parameters
+        ----------
+        label
+            A subject of the run.
+        visit
+            The visit of both walks; None: :meth:`profile_visit`.
+        stances
+            The run's stances loaded already with the CVAE's data settings (``load_run``);
+            None: the label's walks are read (once per label and visit, then kept).
+
+        Returns
+        -------
+        change : ndarray
+            (G, C) in degrees (and m), C = ``Q_COLUMNS``.
+        info : dict
+            Visit, foot and the number of stances of each walk.
+
+        Raises
+        ------
+        ValidationError
+            The label lacks a fatigued or a non-fatigued stance of the visit.
         """
+        visit = self.profile_visit(label) if visit is None else visit
         key = (label, visit)
-        if key in self._kinematic:
+        if stances is None and key in self._kinematic:
             return self._kinematic[key]
-        if visit is None:
-            visit = self._fatigue_trial(label, option="--kinematic-weight").name.partition("_")[0]
-        cvae = self.models["cvae"]
+        data = self.models["cvae"].data_config
+        given = stances is not None
         if stances is None:
-            stances = load_run(self.run_dir, cvae.data_config, accelerations=False, torques=False, subjects=[label])
+            stances = load_run(self.run_dir, data, accelerations=False, torques=False, subjects=[label])
         idx = stances.index
         in_visit = (idx["visit"].to_numpy() == visit) & (idx["subject"].to_numpy() == label)
         fat = in_visit & (idx["condition"].to_numpy() == "fatigue")
@@ -542,19 +604,38 @@ class FatigueFusion:
         if not fat.any() or not ctl.any():
             raise ValidationError("the profile subject lacks a fatigued or a non-fatigued walk in the run",
                                   path=self.run_dir / label, column="--kinematic-weight",
-                                  expected=f"{visit}_fatigue and {visit}_control stances ({cvae.data_config.foot} foot)",
+                                  expected=f"{visit}_fatigue and {visit}_control stances ({data.foot} foot)",
                                   actual=f"{int(fat.sum())} fatigued, {int(ctl.sum())} non-fatigued")
         change = stances.q[fat].astype(np.float64).mean(axis=0) - stances.q[ctl].astype(np.float64).mean(axis=0)
-        info = {"visit": visit, "foot": cvae.data_config.foot, "stances_fatigue": int(fat.sum()),
+        info = {"visit": visit, "foot": data.foot, "stances_fatigue": int(fat.sum()),
                 "stances_control": int(ctl.sum())}
-        self._kinematic[key] = (change, info)
+        if not data.canonical_heading:
+            change[:, Q_COLUMNS.index("pelvis_rotation")] = 0.0
+            info["pelvis_rotation"] = "left out: the stances keep their walking direction (canonical_heading off)"
+        if not given:
+            self._kinematic[key] = (change, info)
         return change, info
 
     def kinematic_change(self, cfg: SynthesisConfig, weights: np.ndarray) -> np.ndarray:
-        """The profiles' kinematic fatigue changes mixed with the fusion ``weights``: (G, 18) for
-        static weights, (S, G, 18) per stance (the source's own state, first column, adds none)."""
+        """The profiles' kinematic fatigue changes mixed with the fusion weights.
+
+        Parameters
+        ----------
+        cfg
+            The control variables (the labels; :meth:`kinematic_labels` are read, the others,
+            the source's own state included, add none).
+        weights
+            :meth:`stance_weights`: (N,) static, or (S, 1 + N) per stance with the source's
+            own state first.
+
+        Returns
+        -------
+        ndarray
+            (G, C) for static weights, (S, G, C) per stance.
+        """
         g = self.frames_per_stance
-        kin = np.stack([np.zeros((g, len(Q_COLUMNS))) if lab == SOURCE_LABEL else self.kinematic_profile(lab)[0]
+        used = self.kinematic_labels(cfg)
+        kin = np.stack([self.kinematic_profile(lab)[0] if lab in used else np.zeros((g, len(Q_COLUMNS)))
                         for lab in cfg.labels])
         w = np.asarray(weights, np.float64)
         if w.ndim == 1:
@@ -676,11 +757,12 @@ class FatigueFusion:
         return (TempoProfile.from_strides(strides, sampling_rate_hz=src.sampling_rate_hz, source=str(trial)),
                 f"{choice} (fatigued walk {trial.name}, {reference_foot} foot)")
 
-    def _fatigue_trial(self, label: str, option: str = "--tempo") -> Path:
+    def _fatigue_trial(self, label: str) -> Path:
+        """The label's fatigued walk in the run: of the first visit of consts.VISITS that has one."""
         sub = self.run_dir / label
-        trials = sorted(p for p in sub.glob("*_fatigue") if p.is_dir()) if sub.is_dir() else []
+        trials = [sub / f"{v}_fatigue" for v in consts.VISITS if (sub / f"{v}_fatigue").is_dir()]
         if not trials:
-            raise ValidationError("no fatigued walk of this subject in the run", path=sub, column=option,
+            raise ValidationError("no fatigued walk of this subject in the run", path=sub, column="--tempo",
                                   expected=f"source, profile, a subject of the run ({', '.join(self.subjects)}) "
                                            "or a stride-table CSV", actual=label)
         return trials[0]
@@ -705,9 +787,8 @@ class FatigueFusion:
         self.check_labels(cfg.labels)
         t_read = time.perf_counter()
         if cfg.kinematic_weight > 0:  # the profiles' walks read once per label, timed apart like the models' loading
-            for lab in cfg.labels:
-                if lab != SOURCE_LABEL:
-                    self.kinematic_profile(lab)
+            for lab in self.kinematic_labels(cfg):
+                self.kinematic_profile(lab)
         t0 = time.perf_counter()
         t_read = t0 - t_read
         beyond = self.beyond_ae_training(cfg)
@@ -792,7 +873,7 @@ class FatigueFusion:
                                            "re-timed like the output where the tempo changed)"},
             **post,
             "intensity": chain["intensity"],
-            "kinematic_profiles": ({lab: self.kinematic_profile(lab)[1] for lab in cfg.labels if lab != SOURCE_LABEL}
+            "kinematic_profiles": ({lab: self.kinematic_profile(lab)[1] for lab in self.kinematic_labels(cfg)}
                                    if cfg.kinematic_weight > 0 else {}),
             "kinematic_weight_note": "share of the synthesized change that is the profiles' measured mean fatigued "
                                      "minus non-fatigued stance (kinematic_profiles: what it was taken from); the "

@@ -377,7 +377,7 @@ def load_run(run_dir: str | Path, cfg: DataConfig | None = None, *,
         Read ``id.sto``; False: ``StanceSet.t`` is zeros and trials need no ``id.sto`` (for
         what needs the joint angles only).
     subjects
-        Only these subjects' trials; None: every subject's.
+        Only these subjects' trials (a label or labels); None: every subject's.
 
     Returns
     -------
@@ -395,7 +395,7 @@ def load_run(run_dir: str | Path, cfg: DataConfig | None = None, *,
         raise ValidationError("run directory not found", path=run_dir)
     qs, ts, accs, rows, skipped = [], [], [], [], []
     sizes = subject_sizes(run_dir)
-    wanted = None if subjects is None else set(subjects)
+    wanted = None if subjects is None else ({subjects} if isinstance(subjects, str) else set(subjects))
     for subject, visit, condition, trial_dir in _trial_dirs(run_dir):
         if wanted is not None and subject not in wanted:
             continue

@@ -46,10 +46,10 @@ def evaluation(fusion_run, tmp_path_factory):
     return out
 
 
-def test_tables_and_their_arrays(evaluation):
+def test_tables_and_their_arrays(evaluation, fusion_run):
     t1 = pd.read_csv(evaluation / "table_I.csv")
     t2 = pd.read_csv(evaluation / "table_II.csv")
-    assert len(t1) == 6 * 4 + 1 + 5
+    assert len(t1) == 6 * 4 + 1 + 6
     assert set(t1["mode"]) >= {"paper", "residual", "residual, profile only", "hybrid"}
     assert len(t2) == 2 + 6 * 3 and list(t2["version"].iloc[:2]) == ["ground truth", "source stances"]
     assert list(t2["mode"].iloc[2:5]) == ["paper", "residual", "hybrid"]
@@ -92,6 +92,22 @@ def test_tables_and_their_arrays(evaluation):
     np.testing.assert_allclose(hybrid["synthesized"], 0.5 * alone["synthesized"] + 0.5 * offset["synthesized"],
                                atol=1e-4)
     assert np.abs(hybrid["synthesized"] - alone["synthesized"]).max() > 1e-3
+    # ... and the hybrid without the chain is half the identity and half the offset transfer
+    identity, weighted = np.load(folder / "baseline_identity.npz"), np.load(folder / "baseline_offset_transfer_weighted.npz")
+    np.testing.assert_allclose(weighted["synthesized"], 0.5 * identity["synthesized"] + 0.5 * offset["synthesized"],
+                               atol=1e-4)
+    # an FSF -> A row mixes in A's own measured change (not B's)
+    from biofatigue.evaluation import ANGLE_COLUMNS
+    from biofatigue.fatiguefusion import FatigueFusion, Q_COLUMNS
+
+    ff = FatigueFusion(fusion_run)
+    own_hybrid, own_alone = np.load(folder / "I_hybrid.npz"), np.load(folder / "I_residual, profile only.npz")
+    cols = [Q_COLUMNS.index(c) for c in ANGLE_COLUMNS]
+    for k, pair in enumerate(own_hybrid["pairs"]):
+        a = str(pair).split("__")[0]
+        kin = to_percent(ff.kinematic_profile(a, "st")[0][:, cols])
+        expected = 0.5 * own_alone["synthesized"][k, 0] + 0.5 * (own_alone["source"][k] + kin)
+        np.testing.assert_allclose(own_hybrid["synthesized"][k, 0], expected, atol=1e-4)
     assert "--kinematic-weight 0.5" in (evaluation / "table_I.md").read_text()
     summary = json.loads((evaluation / "summary.json").read_text())
     assert {"true_target_best_fatiguefusion_row", "table_II", "note"} <= set(summary)
@@ -102,8 +118,9 @@ def test_tables_and_their_arrays(evaluation):
     # (the CSV holds 6 significant digits)
     assert vs["mean_difference_deg"] == pytest.approx(float(diff.mean()), abs=1e-5) and vs["n_pairs"] == 6
     assert vs["share_of_pairs_below"] == pytest.approx(float((diff < 0).mean()))
-    lo, hi = vs["bootstrap_95_over_pairs_deg"]
-    assert diff.min() <= lo <= vs["mean_difference_deg"] <= hi <= diff.max()
+    lo, hi = vs["bootstrap_95_over_source_subjects_deg"]
+    per_a = diff.groupby(level="A").mean()  # resampling whole subjects stays within their means' range
+    assert per_a.min() - 1e-5 <= lo <= hi <= per_a.max() + 1e-5 and vs["n_source_subjects"] == 3
 
 
 def test_evaluate_refuses_a_run_without_models(tmp_path, capsys):

@@ -246,12 +246,44 @@ def test_kinematic_weight_mixes_in_the_profiles_measured_change(chain, fusion_da
     np.testing.assert_allclose(d1[right][..., joints], np.broadcast_to(kin[:, joints], d1[right][..., joints].shape),
                                atol=1e-9)
     assert np.abs(d1 - d0)[..., joints].max() > 0.1
+    # w = 1 on every stance of both feet, pelvis angles included: the synthesized stance in the
+    # models' form (right-foot, heading-canonical) is the source's plus the measured change
+    assert batch.mirrored.any() and right.any()
+    angles = [i for i, c in enumerate(Q_COLUMNS) if c not in consts.PELVIS_TRANSLATIONS]
+    np.testing.assert_allclose(ff.stance_output(batch, d1)[..., angles], (batch.q + kin[None])[..., angles],
+                               atol=1e-9)
     # progressive: the source's own state (the first weight) adds no kinematic change
     cfg = SynthesisConfig(profiles=(("sub_02", 1.0),), progressive=True, kinematic_weight=0.5)
     w = ff.stance_weights(batch, src, cfg)
     np.testing.assert_allclose(ff.kinematic_change(cfg, w), w[:, 1, None, None] * kin[None], atol=1e-12)
     rec = _run(ff, src, model, kinematic_weight=0.5).record
     assert rec["control_variables"]["kinematic_weight"] == 0.5 and rec["kinematic_profiles"]["sub_02"] == info
+
+
+def test_the_kinematic_change_takes_a_visit_with_both_walks(fusion_run, tmp_path):
+    """A subject with a dual-task fatigued walk but no dual-task control walk: its kinematic
+    change (and its tempo) come from the single-task visit, which has both; a subject with
+    no visit holding both walks is a clear error."""
+    from biofatigue.errors import ValidationError
+    from biofatigue.fatiguefusion import FatigueFusion
+
+    run = tmp_path / "run"
+    run.mkdir()
+    for item in fusion_run.iterdir():
+        if item.name not in ("sub_02", "sub_03"):
+            (run / item.name).symlink_to(item)
+    for sub, trials in (("sub_02", {"st_control": "st_control", "st_fatigue": "st_fatigue", "dt_fatigue": "st_fatigue"}),
+                        ("sub_03", {"dt_fatigue": "st_fatigue", "st_fatigue": "st_fatigue"})):
+        (run / sub).mkdir()
+        for name, target in trials.items():
+            (run / sub / name).symlink_to(fusion_run / sub / target)
+    ff = FatigueFusion(run)
+    assert ff.profile_visit("sub_02") == "st" and ff._fatigue_trial("sub_02").name == "st_fatigue"
+    kin, info = ff.kinematic_profile("sub_02")
+    assert info["visit"] == "st"
+    np.testing.assert_allclose(kin, FatigueFusion(fusion_run).kinematic_profile("sub_02", "st")[0])
+    with pytest.raises(ValidationError, match="lacks a fatigued and a non-fatigued walk of one visit"):
+        ff.kinematic_profile("sub_03")
 
 
 def test_tempo_changes_the_timing(chain, tmp_path):
