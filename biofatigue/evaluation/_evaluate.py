@@ -45,7 +45,9 @@ Table II: FID and Diversity of the synthesized stances of every ordered pair (B 
 against the run's real fatigued stances, in features of a classifier trained on the run's real
 stances (:class:`MotionFeatures`); the real-vs-real row splits the real fatigued stances in two.
 Each version in the ``paper``, ``residual`` and ``hybrid`` (residual mixed with the kinematic
-change, as above) modes.
+change, as above) modes. Reference rows: the source stances themselves, and the source stances
+plus the true fatigue effect of every profile subject (what a faithful synthesis from those few
+stances reaches: the Diversity of a set that repeats each source stance once per profile).
 
 The kinematic change of a subject is its mean fatigued minus mean non-fatigued stance of the
 visit (:meth:`FatigueFusion.kinematic_profile`): for the FSF -> A rows it includes A's own
@@ -495,6 +497,16 @@ def evaluate(run_dir: str | Path, truth_root: str | Path | None = None, out_dir:
     table2_rows.append({"version": "source stances", "cvae": "-", "ae": "-", "3cc": "-", "tempo": "-", "mode": "-",
                         "fid": fid(real_f, src_f), "diversity": diversity(src_f, seed=0),
                         "n_generated": len(src_f)})
+    # what a synthesis that knew the truth would give from those stances: each plus the true
+    # fatigue effect of every profile subject, at that subject's fatigued tempo (the full
+    # chain's set, one copy per profile): the Diversity and FID a faithful synthesis reaches
+    ref_q = [to_percent(sources[a].source_q[..., _ANGLES]) + (true_t[(a, b)] - true_c[a])[None]
+             for a in subjects for b in subjects]
+    ref_d = [sources[a].sub.duration_s * med_f[b] / med_c[a] for a in subjects for b in subjects]
+    ref_f = feats.features(np.concatenate(ref_q), np.concatenate(ref_d)) / f_scale
+    table2_rows.append({"version": "reference: source stances + true fatigue effect", "cvae": "-", "ae": "-",
+                        "3cc": "-", "tempo": "x", "mode": "-", "fid": fid(real_f, ref_f),
+                        "diversity": diversity(ref_f, seed=0), "n_generated": len(ref_f)})
     gen: dict[tuple[str, str], list[np.ndarray]] = {}
     gen_d: dict[tuple[str, str], list[np.ndarray]] = {}
     for a in progress(subjects, desc="Table II", unit="source subject"):
@@ -615,6 +627,12 @@ def _summary(table1: pd.DataFrame, per_pair: pd.DataFrame, table2: pd.DataFrame)
     src = table2[table2["version"] == "source stances"]
     if len(src):
         goals["table_II"]["diversity_source_stances_vs_real"] = float(src["diversity"].iloc[0] / gt_div)
+    ref = table2[table2["version"].astype(str).str.startswith("reference")]
+    if len(ref):
+        goals["table_II"]["reference_true_effect"] = {
+            "what": "the source stances plus the true fatigue effect of every profile subject: what a faithful "
+                    "synthesis from them reaches",
+            "fid": float(ref["fid"].iloc[0]), "diversity_vs_real": float(ref["diversity"].iloc[0] / gt_div)}
     goals["note"] = SYNTHETIC_NOTE
     return goals
 

@@ -51,8 +51,12 @@ def test_tables_and_their_arrays(evaluation, fusion_run):
     t2 = pd.read_csv(evaluation / "table_II.csv")
     assert len(t1) == 6 * 4 + 1 + 6
     assert set(t1["mode"]) >= {"paper", "residual", "residual, profile only", "hybrid"}
-    assert len(t2) == 2 + 6 * 3 and list(t2["version"].iloc[:2]) == ["ground truth", "source stances"]
-    assert list(t2["mode"].iloc[2:5]) == ["paper", "residual", "hybrid"]
+    assert len(t2) == 3 + 6 * 3
+    assert list(t2["version"].iloc[:3]) == ["ground truth", "source stances", "reference: source stances + true fatigue effect"]
+    assert list(t2["mode"].iloc[3:6]) == ["paper", "residual", "hybrid"]
+    # one synthesized stance per source stance and profile subject (B = A included)
+    n_src = int(t2.loc[t2["version"] == "source stances", "n_generated"].iloc[0])
+    assert int(t2["n_generated"].iloc[2]) == 3 * n_src
     assert (t1["n_pairs"] == 6).all()  # 3 subjects: 6 ordered pairs
     one_seed = t1["kind"].isin(["baseline", "reference"]) | t1["mode"].isin(["residual, profile only", "hybrid"])
     assert ((t1["n_seeds"] == 2) | (one_seed & (t1["n_seeds"] == 1))).all()
