@@ -4,7 +4,9 @@ Detectors (configured in the constructor, ``run(...)`` returns self, results in 
 :class:`ImuEventDetector` (foot IMU, after DUO-GAIT / Tunca et al. 2017: IC at the first
 toes-down peak of the sagittal rate after heel strike, FO at the end of the push-off rotation)
 and :class:`KinematicEventDetector` (model calcaneus/toe positions by forward kinematics; contact
-while the foot's lowest point is within 5 mm of its stance level). Both give
+while the foot's lowest point is within 5 mm of its stance level), and
+:class:`RelativeEventDetector` (the feet relative to the pelvis, Zeni et al. 2008, for a motion
+whose root does not travel, as IMU IK gives it). All give
 ``strides_``, the per-stride table with DUO-GAIT's columns plus ``foot`` (definitions in
 :mod:`biofatigue.events._strides`); :func:`write_strides_csv` writes it atomically (the table's
 columns, CSV form and outlier rules are in :mod:`biofatigue.core.strides`).
@@ -17,6 +19,13 @@ from biofatigue.events._kinematic import (
     detect_strides_from_motion,
     foot_points_from_motion,
 )
+from biofatigue.events._relative import (
+    ROOT_AT_REST_M,
+    RelativeEventConfig,
+    RelativeEventDetector,
+    detect_strides_relative,
+    walking_direction,
+)
 from biofatigue.core.strides import read_strides_csv, write_strides_csv
 from biofatigue.events._strides import stride_table
 from biofatigue.core.imu import heading_from_quaternions
@@ -24,17 +33,22 @@ from biofatigue.events.base import FEET, STRIDE_TABLE_COLUMNS, BaseEventDetector
 
 __all__ = [
     "FEET",
+    "ROOT_AT_REST_M",
     "STRIDE_TABLE_COLUMNS",
     "BaseEventDetector",
     "ImuEventConfig",
     "ImuEventDetector",
     "KinematicEventConfig",
     "KinematicEventDetector",
+    "RelativeEventConfig",
+    "RelativeEventDetector",
     "detect_strides",
     "detect_strides_from_motion",
+    "detect_strides_relative",
     "foot_points_from_motion",
     "heading_from_quaternions",
     "read_strides_csv",
     "stride_table",
+    "walking_direction",
     "write_strides_csv",
 ]

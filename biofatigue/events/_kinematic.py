@@ -146,6 +146,18 @@ class KinematicEventConfig:
                                   expected="<= 100", actual=self.contact_level_percentile)
 
 
+def motion_rate_hz(time_s: np.ndarray, min_recording_s: float, path: str | None) -> float:
+    """The sampling rate of a motion's times, refusing ones that do not increase strictly or
+    last less than ``min_recording_s`` (shared by the motion-based detectors)."""
+    if len(time_s) < 3 or np.any(np.diff(time_s) <= 0):
+        raise ValidationError("time is not strictly increasing", path=path, column="time",
+                              expected="increasing", actual="not increasing or < 3 samples")
+    if time_s[-1] - time_s[0] < min_recording_s:
+        raise ValidationError("motion too short for gait events", path=path,
+                              expected=f">= {min_recording_s} s", actual=f"{time_s[-1] - time_s[0]:.2f} s")
+    return float(1.0 / np.median(np.diff(time_s)))
+
+
 def _to_z_up(p: np.ndarray, up_axis: int) -> np.ndarray:
     """Reorder OpenSim-style (y up, z right) positions to a right-handed z-up frame."""
     if up_axis == 2:
@@ -191,14 +203,7 @@ class KinematicEventDetector(BaseEventDetector):
         if heel.shape != (n, 3) or toe.shape != (n, 3):
             raise ValidationError("foot point arrays do not match the time samples", path=path,
                                   expected=f"({n}, 3)", actual=f"{heel.shape}, {toe.shape}")
-        if n < 3 or np.any(np.diff(time_s) <= 0):
-            raise ValidationError("time is not strictly increasing", path=path, column="time",
-                                  expected="increasing", actual="not increasing or < 3 samples")
-        rate = float(1.0 / np.median(np.diff(time_s)))
-        if time_s[-1] - time_s[0] < cfg.min_recording_s:
-            raise ValidationError("motion too short for gait events", path=path,
-                                  expected=f">= {cfg.min_recording_s} s",
-                                  actual=f"{time_s[-1] - time_s[0]:.2f} s")
+        rate = motion_rate_hz(time_s, cfg.min_recording_s, path)
 
         speeds, tols, on = [], [], []
         for p in (heel, toe):

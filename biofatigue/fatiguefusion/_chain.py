@@ -45,7 +45,7 @@ from biofatigue.core.layout import STRIDES_FILE, foot_strides_file
 from biofatigue import consts, tempo
 from biofatigue.errors import ValidationError
 from biofatigue.fatiguefusion import _assemble as asm
-from biofatigue.fatiguefusion._source import FEET, Q_COLUMNS, SourceMotion
+from biofatigue.fatiguefusion._source import FEET, Q_COLUMNS, SourceMotion, root_at_rest
 from biofatigue.provenance import sha256_file, write_output_record
 from biofatigue.io import write_table
 from biofatigue.model import write_model
@@ -895,8 +895,7 @@ class FatigueFusion:
         before = asm.skate(vel, contact, cfg.skate_threshold_m_s)
         out: dict[str, Any] = {"foot_skate_before_fix": before.to_dict()}
         tx, tz = "pelvis_tx", "pelvis_tz"
-        root = src.motion[[tx, tz]].to_numpy(np.float64)
-        at_rest = float(np.ptp(root, axis=0).max()) < 0.05
+        at_rest = root_at_rest(src.motion)
         if cfg.foot_skate_fix:
             # the root starts where the source's does and moves so that the feet in contact stay
             # put; where the synthesized steps are shorter or longer, the path is too

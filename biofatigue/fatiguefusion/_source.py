@@ -4,7 +4,9 @@ Inference needs only the non-fatigued joint angles and the subject's size. Whate
 surrogates take is derived from the motion:
 
 - **stances**: a run trial's stride tables (the IMU events the run detected); for a ``.mot``,
-  the kinematic detector on the model's heel and toe points (OpenSim forward kinematics);
+  the kinematic detector on the model's heel and toe points (OpenSim forward kinematics), or,
+  for a motion whose root does not travel (IMU IK, e.g. OpenSense's, walks on the spot), the
+  feet's positions relative to the pelvis (:class:`biofatigue.events.RelativeEventDetector`);
 - **accelerations**: a run trial's ``id_accelerations.sto`` (what its inverse dynamics used);
   for a ``.mot``, the second derivatives of the motion, filtered as the ID stage filters them
   (exact for a motion whose pelvis translations are real, e.g. marker-based IK).
@@ -33,7 +35,7 @@ from biofatigue.errors import ValidationError
 from biofatigue.io import read_table
 from biofatigue.dynamics import angle_unit
 from biofatigue.learn import read_accelerations, subject_sizes
-from biofatigue.events import KinematicEventConfig, detect_strides_from_motion
+from biofatigue.events import ROOT_AT_REST_M, KinematicEventConfig, detect_strides_from_motion, detect_strides_relative
 from biofatigue.tempo import foot_rows, stances_on_motion
 from biofatigue.model import estimate_height_m, load_model
 
@@ -148,23 +150,40 @@ def check_model_coordinates(model: Any, columns, path: Path | None) -> None:
                               actual=f"{len(unknown)} missing: {unknown[:6]}")
 
 
-def kinematic_strides(model: Any, motion: pd.DataFrame, path: Path) -> dict[str, pd.DataFrame]:
-    """Per-foot stride tables of a motion from the kinematic detector (FK heel and toe points)."""
+def root_at_rest(motion: pd.DataFrame) -> bool:
+    """Whether the motion's root does not travel horizontally (IMU IK cannot observe the
+    pelvis translations: an OpenSense IK result walks on the spot)."""
+    root = motion[["pelvis_tx", "pelvis_tz"]].to_numpy(np.float64)
+    return float(np.ptp(root, axis=0).max()) < ROOT_AT_REST_M
+
+
+def kinematic_strides(model: Any, motion: pd.DataFrame, path: Path) -> tuple[dict[str, pd.DataFrame], str]:
+    """Per-foot stride tables of a motion from its kinematics, and which detector found them.
+
+    A motion whose root travels: the kinematic detector on the FK heel and toe points (a foot
+    is in stance while it is still). One whose root is at rest: the feet relative to the pelvis
+    (Zeni et al. 2008; the stance foot slides back under the pelvis there, never still).
+    """
     rad = motion.copy()
     rot = [c for c in rad.columns if c not in consts.NOT_CONVERTED_TO_DEGREES]
     rad[rot] = np.deg2rad(rad[rot].to_numpy())
+    at_rest = root_at_rest(motion)
+    what = ("the feet's positions relative to the pelvis (Zeni et al. 2008: the motion's root does not travel)"
+            if at_rest else "the kinematic detector on the model's heel and toe points")
     try:
-        # the speed criterion alone: the chain's stances, and the frames the foot-skate fix pins,
-        # are the phases in which the foot is still; a foot that still slides within the contact
-        # height of the ground would be pinned while it moves (the report keeps the default, the
-        # physical contact)
-        table = detect_strides_from_motion(model, rad, KinematicEventConfig(contact_height_m=None),
-                                           path=str(path))
+        if at_rest:
+            table = detect_strides_relative(model, rad, path=str(path))
+        else:
+            # the speed criterion alone: the chain's stances, and the frames the foot-skate fix
+            # pins, are the phases in which the foot is still; a foot that still slides within
+            # the contact height of the ground would be pinned while it moves (the report keeps
+            # the default, the physical contact)
+            table = detect_strides_from_motion(model, rad, KinematicEventConfig(contact_height_m=None),
+                                               path=str(path))
     except ValidationError as exc:
-        raise ValidationError(f"no stance detected in the motion (kinematic detector on the model's heel and "
-                              f"toe points: {exc.reason})", path=path, column="strides",
-                              expected="walking with complete [IC, FO) stances of both feet") from None
-    return {foot: table[table["foot"] == foot].reset_index(drop=True) for foot in FEET}
+        raise ValidationError(f"no stance detected in the motion ({what}: {exc.reason})", path=path,
+                              column="strides", expected="walking with complete [IC, FO) stances of both feet") from None
+    return {foot: table[table["foot"] == foot].reset_index(drop=True) for foot in FEET}, what
 
 
 def _run_trial_strides(trial: Path) -> dict[str, pd.DataFrame]:
@@ -291,10 +310,13 @@ def source_model(src: SourceMotion) -> tuple[Any, Path | None]:
         model.initSystem()
     check_model_coordinates(model, [c for c in src.motion.columns], src.path)
     if not src.strides:
-        src.strides = kinematic_strides(model, src.motion, src.path)
-        src.notes.append("stances from the kinematic detector (FK heel/toe points of the motion)")
+        src.strides, what = kinematic_strides(model, src.motion, src.path)
+        src.notes.append(f"stances from {what}")
     if not any(src.stances(f) for f in FEET):
+        found = {f: len(src.stances(f, valid_only=False)) for f in FEET}
         raise ValidationError("no stance detected in the motion", path=src.path, column="strides",
-                              expected="walking with at least one complete [IC, FO) stance",
-                              actual="no valid stance of either foot")
+                              expected="walking with at least one complete straight [IC, FO) stance "
+                                       "(turning and flagged strides are left out, as in training)",
+                              actual=f"no valid stance of either foot ({found['left']} left, {found['right']} "
+                                     "right stances in all, every one turning or flagged)")
     return model, src.model_path

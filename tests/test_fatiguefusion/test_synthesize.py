@@ -302,6 +302,30 @@ def test_tempo_changes_the_timing(chain, tmp_path):
     assert len(none.motion) == len(src.motion)
 
 
+def test_a_walk_on_the_spot_as_imu_ik_gives_it(fusion_run, fusion_data, tmp_path, capsys):
+    """An IMU IK result (OpenSense's) has no pelvis translations: its stances come from the feet
+    relative to the pelvis, and the output's root path is rebuilt from the planted feet."""
+    import json
+
+    truth = fusion_data / "truth" / "sub_01"
+    data = read_table(truth / "st_control_coordinates.mot").data.copy()
+    for c in consts.PELVIS_TRANSLATIONS:
+        data[c] = data[c].iloc[0]
+    src = tmp_path / "on_the_spot.mot"
+    write_table(src, data, in_degrees=True)
+    out = tmp_path / "o" / "fatigued.mot"
+    rc = main(["synthesize", str(fusion_run), str(src), "--profile", "sub_02", "--model", str(truth / "model.osim"),
+               "--tempo", "source", "--out", str(out)])
+    assert rc == 0, capsys.readouterr().err
+    rec = json.loads(out.with_name(out.name + ".run.json").read_text())["config"]
+    assert any("relative to the pelvis" in n for n in rec["notes"]), rec["notes"]
+    assert min(rec["stances_used"].values()) >= 3
+    syn = read_table(out).data
+    assert len(syn) == len(data)
+    assert "reconstructed from the planted feet" in rec["root"]
+    assert max(np.ptp(syn["pelvis_tx"]), np.ptp(syn["pelvis_tz"])) > 3.0  # it walks again
+
+
 def _standing(tmp_path: Path, truth: Path) -> Path:
     data = read_table(truth).data.iloc[:400].copy()
     for c in data.columns:
