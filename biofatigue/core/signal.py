@@ -143,6 +143,15 @@ def refined_extremum(x: np.ndarray, start: int, stop: int, kind: str = "min") ->
     return float(i)
 
 
+def samples_and_times(positions, time_s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(nearest samples, times) of fractional sample positions of events, ascending, one per
+    sample (the times interpolated between the samples)."""
+    n = len(time_s)
+    x = np.asarray(positions, dtype=float)
+    samples, first = np.unique(np.clip(np.floor(x + 0.5), 0, n - 1).astype(int), return_index=True)
+    return samples, np.interp(x[first], np.arange(n), time_s)
+
+
 def to_sample(position: float, n: int) -> int:
     """Nearest sample index of a fractional sample position, clipped to ``[0, n)``."""
     return int(np.clip(np.floor(position + 0.5), 0, n - 1))

@@ -20,10 +20,12 @@ from biofatigue.events._kinematic import (
     foot_points_from_motion,
 )
 from biofatigue.events._relative import (
-    ROOT_AT_REST_M,
+    ON_THE_SPOT_OUTLIERS,
+    ROOT_AT_REST_M_S,
     RelativeEventConfig,
     RelativeEventDetector,
     detect_strides_relative,
+    root_at_rest,
     walking_direction,
 )
 from biofatigue.core.strides import read_strides_csv, write_strides_csv
@@ -33,7 +35,8 @@ from biofatigue.events.base import FEET, STRIDE_TABLE_COLUMNS, BaseEventDetector
 
 __all__ = [
     "FEET",
-    "ROOT_AT_REST_M",
+    "ON_THE_SPOT_OUTLIERS",
+    "ROOT_AT_REST_M_S",
     "STRIDE_TABLE_COLUMNS",
     "BaseEventDetector",
     "ImuEventConfig",
@@ -48,6 +51,7 @@ __all__ = [
     "foot_points_from_motion",
     "heading_from_quaternions",
     "read_strides_csv",
+    "root_at_rest",
     "stride_table",
     "walking_direction",
     "write_strides_csv",

@@ -252,8 +252,8 @@ class KinematicEventDetector(BaseEventDetector):
             for (a, b), (ic, fo) in zip(zip(starts, stops), coarse):
                 contact[sig.to_sample(ic, n) if ic is not None else a:
                         sig.to_sample(fo, n) if fo is not None else b] = True
-        ic_s, ic_t = self._events([ic for ic, _ in coarse if ic is not None], time_s)
-        fo_s, fo_t = self._events([fo for _, fo in coarse if fo is not None], time_s)
+        ic_s, ic_t = sig.samples_and_times([ic for ic, _ in coarse if ic is not None], time_s)
+        fo_s, fo_t = sig.samples_and_times([fo for _, fo in coarse if fo is not None], time_s)
         if len(ic_s) < 2:
             raise ValidationError("no strides found: fewer than two initial contacts", path=path,
                                   expected=">= 2 ICs", actual=len(ic_s))
@@ -362,15 +362,6 @@ class KinematicEventDetector(BaseEventDetector):
             if (e - s) < self.config.min_stance_s * rate:
                 c[s:e] = False
         return c
-
-    @staticmethod
-    def _events(positions: list[float], time_s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(nearest samples, times) of fractional sample positions, ascending, one per sample."""
-        n = len(time_s)
-        x = np.asarray(positions, dtype=float)
-        samples, first = np.unique(np.clip(np.floor(x + 0.5), 0, n - 1).astype(int),
-                                   return_index=True)
-        return samples, np.interp(x[first], np.arange(n), time_s)
 
     @staticmethod
     def _cross(x: np.ndarray, i: int, n: int, rising: bool = False) -> float:

@@ -10,16 +10,18 @@ gait events during treadmill and overground walking using kinematic data") place
 - IC at the heel's most anterior position relative to the pelvis along the walking direction,
 - FO at the toe's most posterior position,
 
-which holds on a treadmill and overground alike. The walking direction is the heading of the
-two feet's heel-to-toe vectors, low-passed (``heading_lowpass_hz``), so that a turn turns it.
+which holds on a treadmill and overground alike. The walking direction is the pelvis's anterior
+axis in the horizontal plane, low-passed (``heading_lowpass_hz``), so that a turn turns it and
+the pelvis's axial rotation within a stride does not.
 Each IC is a maximum of the heel's forward position with at least ``min_prominence_frac`` of its
 fore-aft range as prominence and at least ``min_stride_s`` from the previous one; the FO of a
 stride is the lowest of the toe's forward-position minima of such prominence between its two
 ICs. Event positions are refined
 between samples by a parabola through the extremum and its neighbours.
 
-A motion whose pelvis does not travel has no stride length: ``stride_lengths`` is NaN then
-(the heel's travel between two ICs would be zero).
+A motion whose pelvis does not travel (:func:`root_at_rest`) has no stride length:
+``stride_lengths`` is NaN then, and DUO-GAIT's outlier rules leave the length out
+(:data:`ON_THE_SPOT_OUTLIERS`).
 """
 
 from __future__ import annotations
@@ -29,20 +31,45 @@ from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
+from scipy.signal import find_peaks
 
 from biofatigue.core import signal as sig
 from biofatigue.core.strides import OutlierConfig, flag_outliers
 from biofatigue.errors import ValidationError, require_positive
-from biofatigue.events._kinematic import KinematicEventDetector, _to_z_up, motion_rate_hz
+from biofatigue.events._kinematic import _to_z_up, motion_rate_hz
 from biofatigue.events._strides import stride_table
 from biofatigue.events.base import FEET, BaseEventDetector
 from biofatigue.model import frame_kinematics
 
-#: event positions to (nearest samples, times), as the kinematic detector does it
-_events = KinematicEventDetector._events
+#: A root whose horizontal path moves slower than this on average (m/s, net of sway: the path
+#: low-passed at 0.5 Hz) does not travel: IMU IK (no translations) or a treadmill.
+ROOT_AT_REST_M_S = 0.1
 
-#: A root whose horizontal path spans less than this (m) does not travel.
-ROOT_AT_REST_M = 0.05
+
+def root_at_rest(time_s: np.ndarray, root_xy_m: np.ndarray) -> bool:
+    """Whether a motion's root does not travel: the mean horizontal speed of its path, sway
+    (the stride's oscillation) low-passed away, below :data:`ROOT_AT_REST_M_S`.
+
+    Parameters
+    ----------
+    time_s
+        (T,) times.
+    root_xy_m
+        (T, 2) the root's horizontal position (any two horizontal axes).
+    """
+    t = np.asarray(time_s, dtype=float)
+    xy = np.asarray(root_xy_m, dtype=float)
+    if len(t) < 3 or t[-1] <= t[0]:
+        return True
+    rate = float(1.0 / np.median(np.diff(t)))
+    path = sig.lowpass_if_possible(xy, rate, 0.5)
+    length = float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum())
+    return length / float(t[-1] - t[0]) < ROOT_AT_REST_M_S
+
+
+#: DUO-GAIT's outlier rules without the stride length (NaN for a walk on the spot)
+ON_THE_SPOT_OUTLIERS = dataclasses.replace(
+    OutlierConfig(), nan_parameters=tuple(p for p in OutlierConfig().nan_parameters if p != "stride_lengths"))
 
 
 @dataclass(frozen=True)
@@ -55,10 +82,14 @@ class RelativeEventConfig:
         Zero-phase low-pass (2nd-order Butterworth) of the relative positions before the
         extrema are found; None: raw positions.
     heading_lowpass_hz
-        Low-pass of the walking direction (the feet's mean heel-to-toe heading).
+        Low-pass of the walking direction (the pelvis's anterior axis).
     min_prominence_frac
         An IC maximum (an FO minimum) stands out by at least this fraction of the heel's
-        (toe's) fore-aft range (5th to 95th percentile).
+        (toe's) fore-aft range (5th to 95th percentile), and an IC by at least half of
+        ``min_heel_span_m``.
+    min_heel_span_m
+        A walk moves the heel at least this far fore and aft under the pelvis (5th to 95th
+        percentile; a stride is 0.5-0.7 m of it at any walking speed): less is standing.
     min_stride_s
         Two ICs of one foot are at least this far apart.
     turning_threshold_rad
@@ -74,8 +105,9 @@ class RelativeEventConfig:
     """
 
     position_lowpass_hz: float | None = 6.0
-    heading_lowpass_hz: float = 0.5
+    heading_lowpass_hz: float = 1.0
     min_prominence_frac: float = 0.3
+    min_heel_span_m: float = 0.15
     min_stride_s: float = 0.5
     turning_threshold_rad: float = 0.2
     max_stride_time_s: float = 4.0
@@ -86,7 +118,7 @@ class RelativeEventConfig:
     up_axis: int = 1
 
     def __post_init__(self) -> None:
-        require_positive(self, "heading_lowpass_hz", "min_stride_s", "max_stride_time_s",
+        require_positive(self, "heading_lowpass_hz", "min_stride_s", "max_stride_time_s", "min_heel_span_m",
                          optional=("position_lowpass_hz",))
         if not 0.0 < self.min_prominence_frac < 1.0:
             raise ValidationError("RelativeEventConfig: min_prominence_frac must lie in (0, 1)",
@@ -94,25 +126,28 @@ class RelativeEventConfig:
                                   actual=self.min_prominence_frac)
 
 
-def walking_direction(heels: list[np.ndarray], toes: list[np.ndarray], rate_hz: float,
-                      lowpass_hz: float) -> np.ndarray:
-    """(T,) unwrapped heading (rad) of the walking direction: the mean of the feet's
-    heel-to-toe unit vectors, low-passed (z-up positions)."""
-    u = np.zeros((len(heels[0]), 2))
-    for heel, toe in zip(heels, toes):
-        d = toe[:, :2] - heel[:, :2]
-        u += d / np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-9)
+def walking_direction(pelvis_forward: np.ndarray, rate_hz: float, lowpass_hz: float) -> np.ndarray:
+    """(T,) unwrapped heading (rad) of the walking direction: the pelvis's anterior axis in the
+    horizontal plane (z-up), low-passed (its axial rotation within the stride averages out).
+
+    Parameters
+    ----------
+    pelvis_forward
+        (T, 3) the pelvis frame's anterior (x) axis in ground, z up.
+    rate_hz
+        Sampling rate.
+    lowpass_hz
+        Zero-phase low-pass of the heading's unit vector.
+
+    Returns
+    -------
+    ndarray
+        (T,) heading about the vertical, radians, unwrapped.
+    """
+    u = np.asarray(pelvis_forward, dtype=float)[:, :2]
+    u = u / np.maximum(np.linalg.norm(u, axis=1, keepdims=True), 1e-9)
     u = sig.lowpass_if_possible(u, rate_hz, lowpass_hz)
     return np.unwrap(np.arctan2(u[:, 1], u[:, 0]))
-
-
-def _extremum(x: np.ndarray, k: int) -> float:
-    """Fractional position of the extremum at sample ``k`` (parabola through its neighbours)."""
-    if k <= 0 or k >= len(x) - 1:
-        return float(k)
-    a, b, c = x[k - 1], x[k], x[k + 1]
-    den = a - 2.0 * b + c
-    return float(k) if den == 0 else float(k + 0.5 * (a - c) / den)
 
 
 class RelativeEventDetector(BaseEventDetector):
@@ -136,14 +171,12 @@ class RelativeEventDetector(BaseEventDetector):
         heel_m, toe_m, pelvis_m
             (T, 3) positions in ground (vertical axis ``config.up_axis``).
         heading_rad
-            (T,) walking direction about the vertical (:func:`walking_direction`).
+            (T,) walking direction about the vertical (:func:`walking_direction`), radians.
         foot
             ``"left"`` or ``"right"``.
         path
             Source file for error messages.
         """
-        from scipy.signal import find_peaks
-
         cfg = self.config
         if foot not in FEET:
             raise ValidationError("unknown foot", path=path, expected=FEET, actual=foot)
@@ -163,25 +196,28 @@ class RelativeEventDetector(BaseEventDetector):
             x_heel = sig.lowpass_if_possible(x_heel, rate, cfg.position_lowpass_hz)
             x_toe = sig.lowpass_if_possible(x_toe, rate, cfg.position_lowpass_hz)
         span = float(np.percentile(x_heel, 95) - np.percentile(x_heel, 5))
-        if span <= 1e-6:
+        if span < cfg.min_heel_span_m:
+            # standing, swaying: not walking
             raise ValidationError("no strides found: the feet do not move fore and aft under the pelvis",
-                                  path=path, expected="walking", actual=f"heel range {span:.2g} m")
-        peaks, _ = find_peaks(x_heel, prominence=cfg.min_prominence_frac * span,
+                                  path=path, expected=f"walking (the heel's fore-aft range >= {cfg.min_heel_span_m:g} m)",
+                                  actual=f"{span:.3f} m")
+        peaks, _ = find_peaks(x_heel, prominence=max(cfg.min_prominence_frac * span, 0.5 * cfg.min_heel_span_m),
                               distance=max(1, int(round(cfg.min_stride_s * rate))))
         if len(peaks) < 2:
             raise ValidationError("no strides found: fewer than two initial contacts", path=path,
                                   expected=">= 2 ICs (heel maxima ahead of the pelvis)", actual=len(peaks))
-        ic = np.array([_extremum(x_heel, int(k)) for k in peaks])
+        ic = np.array([sig.refined_extremum(x_heel, int(k), int(k) + 1, "max") for k in peaks])
         toe_span = float(np.percentile(x_toe, 95) - np.percentile(x_toe, 5))
         minima, _ = find_peaks(-x_toe, prominence=cfg.min_prominence_frac * max(toe_span, 1e-9))
         fo = []
         for a, b in zip(peaks[:-1], peaks[1:]):
             inside = minima[(minima > a) & (minima < b)]
             if len(inside):  # the stride's push-off: the toe's backmost point in it
-                fo.append(_extremum(x_toe, int(inside[np.argmin(x_toe[inside])])))
+                k = int(inside[np.argmin(x_toe[inside])])
+                fo.append(sig.refined_extremum(x_toe, k, k + 1, "min"))
         fo = np.array(fo)
-        ic_s, ic_t = _events(ic, time_s)
-        fo_s, fo_t = _events(fo, time_s)
+        ic_s, ic_t = sig.samples_and_times(ic, time_s)
+        fo_s, fo_t = sig.samples_and_times(fo, time_s)
         contact = np.zeros(n, dtype=bool)
         for a in ic_s:
             later = fo_s[fo_s > a]
@@ -201,14 +237,11 @@ class RelativeEventDetector(BaseEventDetector):
         if len(strides) == 0:
             raise ValidationError("no strides found: no IC-FO-IC sequence", path=path, expected=">= 1 stride",
                                   actual=0)
-        if float(np.ptp(pelvis[:, :2], axis=0).max()) < ROOT_AT_REST_M:
+        if root_at_rest(time_s, pelvis[:, :2]):
             # walking on the spot: no travel to measure, and DUO-GAIT's rules flagged every
-            # stride for its (zero) length; they are applied again without the length
+            # stride for its (near zero) length; they are applied again without the length
             strides["stride_lengths"] = np.nan
-            rules = OutlierConfig()
-            strides = flag_outliers(strides, dataclasses.replace(
-                rules, min_stride_length_m=0.0,
-                nan_parameters=tuple(p for p in rules.nan_parameters if p != "stride_lengths")))
+            strides = flag_outliers(strides, ON_THE_SPOT_OUTLIERS)
         self.strides_ = strides
         return self
 
@@ -238,10 +271,11 @@ def detect_strides_relative(model, coordinates_rad: pd.DataFrame, config: Relati
     frames = [cfg.pelvis_frame] + [x for f in FEET for x in names[f]]
     fk = frame_kinematics(model, coordinates_rad, frames, velocities=False, accelerations=False)
     time_s = fk[cfg.pelvis_frame].time_s
-    rate = float(1.0 / np.median(np.diff(time_s))) if len(time_s) > 1 else 1.0
+    rate = motion_rate_hz(time_s, cfg.min_recording_s, path)
     heels = [_to_z_up(fk[names[f][0]].position_m, cfg.up_axis) for f in FEET]
     toes = [_to_z_up(fk[names[f][1]].position_m, cfg.up_axis) for f in FEET]
-    heading = walking_direction(heels, toes, rate, cfg.heading_lowpass_hz)
+    heading = walking_direction(_to_z_up(fk[cfg.pelvis_frame].rotation[:, :, 0], cfg.up_axis), rate,
+                                cfg.heading_lowpass_hz)
     z_up = dataclasses.replace(cfg, up_axis=2)  # the positions below are z-up already
     pelvis = _to_z_up(fk[cfg.pelvis_frame].position_m, cfg.up_axis)
     tables = [RelativeEventDetector(z_up).run(time_s, heel, toe, pelvis, heading, foot, path=path).strides_

@@ -908,7 +908,7 @@ class FatigueFusion:
             out["foot_skate_after_fix"] = after.to_dict()
             out["root_shift_max_m"] = float(np.abs(shift).max())
             out["root_shift_end_m"] = float(np.linalg.norm(shift[-1]))
-            note = ("the source's root at rest (IMU IK): the horizontal path is reconstructed from the planted "
+            note = ("the source's root does not travel (IMU IK, a treadmill): the horizontal path is reconstructed from the planted "
                     "feet, from the source's position" if at_rest else
                     "the source's root path, shifted horizontally so that feet in contact do not slide (same "
                     "start and heading; root_shift_max_m says how far it departs)")

@@ -35,7 +35,8 @@ from biofatigue.errors import ValidationError
 from biofatigue.io import read_table
 from biofatigue.dynamics import angle_unit
 from biofatigue.learn import read_accelerations, subject_sizes
-from biofatigue.events import ROOT_AT_REST_M, KinematicEventConfig, detect_strides_from_motion, detect_strides_relative
+from biofatigue.events import KinematicEventConfig, detect_strides_from_motion, detect_strides_relative
+from biofatigue.events import root_at_rest as events_root_at_rest
 from biofatigue.tempo import foot_rows, stances_on_motion
 from biofatigue.model import estimate_height_m, load_model
 
@@ -151,10 +152,11 @@ def check_model_coordinates(model: Any, columns, path: Path | None) -> None:
 
 
 def root_at_rest(motion: pd.DataFrame) -> bool:
-    """Whether the motion's root does not travel horizontally (IMU IK cannot observe the
-    pelvis translations: an OpenSense IK result walks on the spot)."""
-    root = motion[["pelvis_tx", "pelvis_tz"]].to_numpy(np.float64)
-    return float(np.ptp(root, axis=0).max()) < ROOT_AT_REST_M
+    """Whether the motion's root does not travel (IMU IK cannot observe the pelvis
+    translations: an OpenSense IK result walks on the spot; so does a treadmill walk):
+    :func:`biofatigue.events.root_at_rest` on ``pelvis_tx``, ``pelvis_tz``."""
+    return events_root_at_rest(motion.index.to_numpy(np.float64),
+                               motion[["pelvis_tx", "pelvis_tz"]].to_numpy(np.float64))
 
 
 def kinematic_strides(model: Any, motion: pd.DataFrame, path: Path) -> tuple[dict[str, pd.DataFrame], str]:
@@ -182,7 +184,8 @@ def kinematic_strides(model: Any, motion: pd.DataFrame, path: Path) -> tuple[dic
                                                path=str(path))
     except ValidationError as exc:
         raise ValidationError(f"no stance detected in the motion ({what}: {exc.reason})", path=path,
-                              column="strides", expected="walking with complete [IC, FO) stances of both feet") from None
+                              column="strides", expected="walking with complete [IC, FO) stances of both feet",
+                              actual=exc.actual) from None
     return {foot: table[table["foot"] == foot].reset_index(drop=True) for foot in FEET}, what
 
 

@@ -38,12 +38,29 @@ def test_ic_at_the_heels_foremost_and_fo_at_the_toes_backmost_position():
     assert s["stride_lengths"].isna().all() and not s["is_outlier"].any()
 
 
-def test_a_motion_whose_feet_do_not_move_is_refused():
+@pytest.mark.parametrize("amplitude_m", [0.0, 0.03])
+def test_standing_still_or_swaying_is_not_walking(amplitude_m):
+    """Feet that do not move fore and aft, or sway a few cm under the pelvis, have no strides
+    (a relative prominence alone would find some in any sway)."""
     t, heel, toe, pelvis = _analytic()
-    heel[:, 0] = toe[:, 0] = 0.0
+    heel[:, 0] *= amplitude_m / 0.3
+    toe[:, 0] = 0.2 + (toe[:, 0] - 0.2) * amplitude_m / 0.3
     cfg = RelativeEventConfig(up_axis=2)
     with pytest.raises(ValidationError, match="do not move fore and aft"):
         RelativeEventDetector(cfg).run(t, heel, toe, pelvis, np.zeros(len(t)), "left")
+
+
+def test_a_root_at_rest_is_one_that_does_not_travel():
+    """On the spot (IMU IK), on a treadmill (sway and a slow drift along the belt) or
+    overground (1.2 m/s with its sway)."""
+    from biofatigue.events import root_at_rest
+
+    t = np.arange(0.0, 30.0, 0.01)
+    sway = 0.03 * np.sin(2 * np.pi * 0.9 * t)
+    assert root_at_rest(t, np.zeros((len(t), 2)))
+    assert root_at_rest(t, np.c_[sway + 0.01 * t, 0.02 * np.cos(2 * np.pi * 0.45 * t)])   # 0.3 m of drift
+    assert not root_at_rest(t, np.c_[1.2 * t + sway, np.zeros_like(t)])
+    assert not root_at_rest(t, np.c_[0.5 * np.cos(t / 4) * 8, 0.5 * np.sin(t / 4) * 8])   # a circle at 1 m/s
 
 
 def _radians(path):
@@ -56,8 +73,9 @@ def _radians(path):
 @pytest.mark.parametrize("subject", ["sub_01", "sub_02"])
 def test_a_walk_on_the_spot_follows_the_generators_gait_plan(fusion_data, subject):
     """The generator's true walk with its root held still, as IMU IK gives it: the planned
-    strides found (gait initiation and stop aside), IC and FO against the plan the joint angles follow (which the run's IMU events
-    match within a few samples); the same events with the root's true travel."""
+    strides found (gait initiation and stop aside) and no others, IC and FO against the plan the
+    joint angles follow (which the run's IMU events match within a few samples; the generator's
+    physical contact columns differ from the plan by 12-27 samples, its foot having no toes)."""
     from biofatigue.model import load_model
 
     truth = fusion_data / "truth" / subject
@@ -70,17 +88,23 @@ def test_a_walk_on_the_spot_follows_the_generators_gait_plan(fusion_data, subjec
     travelled = detect_strides_relative(model, moving)
     rate = 1.0 / float(np.median(np.diff(moving.index)))
     for foot in ("left", "right"):
-        plan = pd.read_csv(truth / f"st_control_{foot}_foot_strides.csv")
-        plan = plan[~plan["gait_initiation_or_stop"].astype(bool)]  # the walk's first and last steps
+        every = pd.read_csv(truth / f"st_control_{foot}_foot_strides.csv")
+        plan = every[~every["gait_initiation_or_stop"].astype(bool)]  # the walk's first and last steps
         det = found[found["foot"] == foot]
-        for event, (lo, hi) in (("ic", (-8.0, 0.0)), ("fo", (-3.0, 4.0))):
+        # no spurious IC: each one detected lies near a planned one
+        near = np.abs(det["ic_times"].to_numpy()[:, None] - every["plan_ic_times"].to_numpy()[None]).min(axis=1)
+        assert near.max() < 0.3, near
+        for event, (lo, hi) in (("ic", (-7.5, -3.5)), ("fo", (-2.5, 3.5))):
             planned = plan[f"plan_{event}_times"].to_numpy()
             times = det[f"{event}_times"].to_numpy()
             err = np.array([times[np.argmin(np.abs(times - x))] - x for x in planned]) * rate
             inside = np.abs(err) < 0.3 * rate
             assert inside.mean() >= 0.9, (foot, event, err)
-            # measured: IC 5-6 samples (45 ms) before the plan, FO within 2.3 samples, MAD <= 0.6
-            assert lo <= np.median(err[inside]) <= hi and np.median(np.abs(err[inside] - np.median(err[inside]))) <= 2.0
+            # measured on the demo preset's walks: IC 4.3-6.5 samples (34-51 ms) before the plan,
+            # FO -1.7..+3.2 samples, MAD <= 0.9
+            assert lo <= np.median(err[inside]) <= hi and np.median(np.abs(err[inside] - np.median(err[inside]))) <= 1.0
+        # positions relative to the pelvis do not change with the root's travel (an invariance,
+        # not a validation): the same events either way
         np.testing.assert_allclose(det["ic_times"], travelled[travelled["foot"] == foot]["ic_times"], atol=1e-6)
     assert found["stride_lengths"].isna().all() and travelled["stride_lengths"].notna().all()
     # DUO-GAIT's outlier rules (the tiny course's short straights flag most strides, the
