@@ -416,3 +416,24 @@ def test_a_coordinate_the_model_locks_and_the_source_holds_stays_the_sources(fus
     n = min(len(syn), len(held))
     for c in ("hip_rotation_r", "knee_angle_r"):
         assert np.abs(syn[c].to_numpy()[:n] - held[c].to_numpy()[:n]).max() > 0.01, c
+
+
+def test_the_opensense_tutorials_real_walking_is_read_and_refused_for_its_turns(fusion_run, opensense_dir, tmp_path,
+                                                                               capsys):
+    """Real OpenSense data (../shared/real/opensense): biofatigue's IK of the tutorial's walking
+    on the official model walks on the spot; its stances come from the feet relative to the
+    pelvis, and every one of them is a turning step (the subject stands 5 s, then walks a curve),
+    so the synthesis refuses it, says why and writes nothing."""
+    ik = tmp_path / "ik" / "walking_ik.mot"
+    rc = main(["-q", "ik", str(opensense_dir / "walking_orientations_0-10.4s.sto"), "--out", str(ik),
+               "--model", str(opensense_dir / "Rajagopal2015_opensense.osim"),
+               "--sensor-to-opensim=-1.5707963,0,0", "--base-imu", "torso_imu", "--base-heading-axis", "z"])
+    assert rc == 0, capsys.readouterr().err
+    capsys.readouterr()
+    out = tmp_path / "o" / "fatigued.mot"
+    rc = main(["synthesize", str(fusion_run), str(ik), "--model", str(ik.with_suffix(".osim")), "--profile", "sub_02",
+               "--out", str(out)])
+    err = capsys.readouterr().err.strip()
+    assert rc == 2 and len(err.splitlines()) == 1, err
+    assert "every one turning or flagged" in err and "right stances in all" in err
+    assert not out.parent.exists() or not any(out.parent.iterdir())
