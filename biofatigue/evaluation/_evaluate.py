@@ -372,6 +372,8 @@ def evaluate(run_dir: str | Path, truth_root: str | Path | None = None, out_dir:
             true_t[(a, b)] = _mean_stance(true_stances(folder / f"{visit}_fatigue_coordinates.mot",
                                                        folder / f"{visit}_fatigue_right_foot_strides.csv", g))
 
+    # each subject's measured kinematic fatigue change (the hybrid rows and the offset transfer)
+    kinematic = {s: ff.kinematic_profile(s, visit, stances)[0] for s in subjects}
     sources = {a: _Subject(ff, run_dir, a, visit, held_ic[a])
                for a in progress(subjects, desc="source walks", unit="subject")}
     pairs = [(a, b) for a in subjects for b in subjects if b != a]
@@ -441,8 +443,7 @@ def evaluate(run_dir: str | Path, truth_root: str | Path | None = None, out_dir:
                 alone = profile_only[(b, num)]["residual"]
                 score(f"{num}_{PROFILE_MODE}", a, b, label, {cfg.seeds[0]: alone},
                       kind="FatigueFusion", experiment=num, fsf=fsf, ftf=ftf, fi=fi, mode=PROFILE_MODE)
-                hybrid = _hybrid(sa.source_q, alone, ff.kinematic_profile(label, visit, stances)[0],
-                                 cfg.kinematic_weight)
+                hybrid = _hybrid(sa.source_q, alone, kinematic[label], cfg.kinematic_weight)
                 score(f"{num}_{HYBRID_MODE}", a, b, label, {cfg.seeds[0]: hybrid},
                       kind="FatigueFusion", experiment=num, fsf=fsf, ftf=ftf, fi=fi, mode=HYBRID_MODE)
             # what a synthesis that knew the truth would return from this source: A's held-out
@@ -460,7 +461,7 @@ def evaluate(run_dir: str | Path, truth_root: str | Path | None = None, out_dir:
             mean_b = stances.q[fat & (sub_of == b)]
             score("baseline_subject_mean_B", a, b, b, {0: mean_b}, kind="baseline",
                   experiment="B's mean fatigued stance", fsf="B", ftf="-", fi=0.0, mode="-")
-            offset = ff.kinematic_profile(b, visit, stances)[0]  # B's mean fatigued minus control stance
+            offset = kinematic[b]  # B's mean fatigued minus control stance
             score("baseline_offset_transfer", a, b, b, {0: sa.source_q + offset[None]}, kind="baseline",
                   experiment="A + B's mean fatigued-minus-control stance", fsf="B", ftf="-", fi=0.0, mode="-")
             # the hybrid without the chain (its change 0, the identity's): how much of the hybrid's
@@ -519,8 +520,7 @@ def evaluate(run_dir: str | Path, truth_root: str | Path | None = None, out_dir:
                     jobs.append(_Job(b, s, ABLATION_FI if cc else 0.0, ae, ratio))
                     keys.append((num, ratio, b))
         for (num, ratio, b), out_q in zip(keys, sa.run(jobs)):
-            out_q[HYBRID_MODE] = _hybrid(sa.source_q, out_q["residual"], ff.kinematic_profile(b, visit, stances)[0],
-                                         cfg.kinematic_weight)
+            out_q[HYBRID_MODE] = _hybrid(sa.source_q, out_q["residual"], kinematic[b], cfg.kinematic_weight)
             for mode, q in out_q.items():
                 gen.setdefault((num, mode), []).append(to_percent(q[..., _ANGLES]))
                 gen_d.setdefault((num, mode), []).append(sa.sub.duration_s * ratio)

@@ -75,6 +75,11 @@ SOURCE_LABEL = "source"
 JOINT_TORQUE_COLUMNS: tuple[str, ...] = tuple(c for c in T_COLUMNS if not c.startswith("pelvis_"))
 
 
+def _in_unit_interval(value: Any) -> bool:
+    """A number (not a bool) in [0, 1]; NaN is not."""
+    return not isinstance(value, bool) and isinstance(value, (int, float)) and 0.0 <= float(value) <= 1.0
+
+
 @dataclass(frozen=True)
 class SynthesisConfig:
     """Control variables C = {L, W, K, u} and the chain's settings (defaults in one place).
@@ -161,12 +166,10 @@ class SynthesisConfig:
         if len(set(labels)) != len(labels):
             raise ValidationError("a profile is named twice", column="--profile", expected="distinct labels",
                                   actual=labels)
-        if isinstance(self.intensity, bool) or not (isinstance(self.intensity, (int, float))
-                                                    and 0.0 <= float(self.intensity) <= 1.0):
+        if not _in_unit_interval(self.intensity):
             raise ValidationError("fatigue intensity must lie in [0, 1]", column="--intensity",
                                   expected="0 <= FI <= 1 (0.2 = capacity floor 0.8)", actual=self.intensity)
-        if isinstance(self.kinematic_weight, bool) or not (isinstance(self.kinematic_weight, (int, float))
-                                                           and 0.0 <= float(self.kinematic_weight) <= 1.0):
+        if not _in_unit_interval(self.kinematic_weight):
             raise ValidationError("kinematic weight must lie in [0, 1]", column="--kinematic-weight",
                                   expected="0 (the chain alone) .. 1 (the profiles' kinematic change alone)",
                                   actual=self.kinematic_weight)
@@ -370,7 +373,7 @@ class FatigueFusion:
                                       expected=self.frames_per_stance, actual=self.models[n].shapes["n_frames"])
         #: (mass kg, height m) of the profile labels (``RUN_DIR/subjects.csv``)
         self.label_sizes = subject_sizes(self.run_dir)
-        self._kinematic: dict[tuple[str, str | None], tuple[np.ndarray, dict[str, Any]]] = {}
+        self._kinematic: dict[tuple[str, str], tuple[np.ndarray, dict[str, Any]]] = {}
         if list(self.models["cvae"].shapes["columns"]) != list(T_COLUMNS):
             raise ValidationError("the CVAE's torque columns are not the project's", path=folder / "cvae",
                                   expected=list(T_COLUMNS), actual=self.models["cvae"].shapes["columns"])
